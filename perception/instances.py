@@ -149,3 +149,32 @@ def build_instances(
         )
     out.sort(key=lambda i: -i.score)
     return out
+
+
+def split_components(
+    probs: np.ndarray, view_presence: np.ndarray, mask_threshold: float = 0.5, min_pixels: int = 6
+) -> tuple[np.ndarray, np.ndarray]:
+    """A semantic mask per view (one per phrase, all instances together, as a backbone alone
+    gives) -> one proposal per 8-connected component, so instances can be told apart.
+
+    probs: (N, 1, H, W) probabilities; view_presence: (N,) presence probabilities. Returns
+    probs (N, M, H, W) (zero outside each component) and scores (N, M) = presence x the mean
+    probability inside the component (0 for padding)."""
+    import cv2
+
+    N = probs.shape[0]
+    if probs.ndim != 4 or probs.shape[1] != 1 or view_presence.shape != (N,):
+        raise ValueError(f"probs must be (N, 1, H, W), presence (N,): {probs.shape}")
+    comps: list[list[np.ndarray]] = []
+    for v in range(N):
+        n, lab = cv2.connectedComponents((probs[v, 0] > mask_threshold).astype(np.uint8), None, 8)
+        cs = [lab == k for k in range(1, n)]
+        comps.append([c for c in cs if c.sum() >= min_pixels])
+    M = max(1, max(len(c) for c in comps))
+    out = np.zeros((N, M, *probs.shape[2:]), np.float32)
+    scores = np.zeros((N, M), np.float32)
+    for v, cs in enumerate(comps):
+        for m, c in enumerate(cs):
+            out[v, m] = np.where(c, probs[v, 0], 0.0)
+            scores[v, m] = float(view_presence[v]) * float(probs[v, 0][c].mean())
+    return out, scores

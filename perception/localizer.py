@@ -17,7 +17,7 @@ import numpy as np
 
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
-from perception.instances import InstanceConfig, build_instances
+from perception.instances import InstanceConfig, build_instances, split_components
 from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance, LocateResult
 from perception.spatial.selection import Candidates, SpatialConvention, select
 
@@ -172,10 +172,10 @@ class Localizer:
         t1 = time.perf_counter()
         H, W = state.geometry.hw
         with torch.inference_mode():
-            if self.decoder is None:  # backbone alone: one proposal per view
+            if self.decoder is None:  # backbone alone: one semantic mask per view
                 logits = out.mask_logits[:, None]  # (N, 1, h, w)
-                presence = float(torch.sigmoid(out.presence_logit.float().mean()))
-                scores = torch.sigmoid(logits.flatten(2).amax(-1))
+                presence = float(torch.sigmoid(out.presence_logit.float().amax()))
+                scores = None
             else:
                 dec = self.decoder(
                     memory=out.memory[None],
@@ -188,14 +188,20 @@ class Localizer:
                     position_encoding=state.position_encoding,
                 )
                 logits = dec.mask_logits[0]  # (N, Q, h, w)
-                presence = self._presence(dec.presence_logit[0], dec.scores[0])
+                presence = self._presence(dec.presence_logit[0], dec.scores[0], out)
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
+        probs = probs.numpy()
+        if scores is None:  # instances are the semantic mask's connected components
+            view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
+            probs, scores = split_components(probs, view_presence)
+        else:
+            scores = scores.numpy()
         t2 = time.perf_counter()
         geo = state.geometry
         inst = build_instances(
-            probs.numpy(),
-            scores.numpy(),
+            probs,
+            scores,
             np.nan_to_num(geo.points_world, nan=0.0),
             geo.valid,
             state.plane,
@@ -204,9 +210,9 @@ class Localizer:
         t3 = time.perf_counter()
         for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + dt
-        return inst, presence, probs.numpy()
+        return inst, presence, probs
 
-    def _presence(self, presence_logit, scores) -> float:
+    def _presence(self, presence_logit, scores, backbone_out) -> float:
         """Object-present probability by the decoder's calibrated rule (training/calibrate.py),
         default: mean over views of the presence head."""
         rule = getattr(self.decoder, "presence_rule", None)
@@ -214,7 +220,9 @@ class Localizer:
             return float(presence_logit.sigmoid().mean())
         from perception.training.calibrate import presence_value
 
-        return presence_value(rule, presence_logit, scores)
+        bb_presence = backbone_out.presence_logit
+        bb_mask = backbone_out.mask_logits
+        return presence_value(rule, presence_logit, scores, bb_presence, bb_mask)
 
     @property
     def presence_threshold(self) -> float:

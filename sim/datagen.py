@@ -122,9 +122,9 @@ def write_shard(
     out: Path, k: int, scene_path: str | None, seeds: list[int], n_views: int, progress=None
 ) -> Path:
     """Render the scenes of shard k and write it atomically (tmp file + rename)."""
-    from sim.objects import load_vocabulary
-
     import mujoco
+
+    from sim.objects import load_vocabulary
 
     per, kept, skipped = [], [], []
     for s in seeds:

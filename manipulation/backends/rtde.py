@@ -12,8 +12,6 @@ The communication watchdog is armed at connect and kicked in every monitor cycle
 from __future__ import annotations
 
 import math
-import socket
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -22,6 +20,15 @@ import numpy as np
 
 from manipulation import safety
 from manipulation.backends.base import BackendError, NotConnectedError, RobotBackend, RobotState
+from manipulation.backends.rtde_session import (
+    RETIRED,
+    Heartbeat,
+    handshake,
+    safety_stop_reason,
+    segment_distance,
+    trapezoid_s,
+    with_deadline,
+)
 from manipulation.gripper import DEFAULT_GRIPPER
 from manipulation.kinematics import fk
 from manipulation.transforms import T_to_pose_vector, check_transform, pose_vector_to_T
@@ -85,92 +92,6 @@ class RTDEConfig:
             raise ValueError(f"reconnect_attempts must be in 0..10, got {self.reconnect_attempts}")
 
 
-def handshake(host: str, timeout_s: float) -> None:
-    """Prove the controller answers: dashboard greeting and RTDE version, within timeout_s."""
-    t_end = time.monotonic() + timeout_s
-
-    def left() -> float:
-        return max(0.05, t_end - time.monotonic())
-
-    try:
-        with socket.create_connection((host, 29999), timeout=left()) as s:
-            s.settimeout(left())
-            if not s.recv(256):
-                raise BackendError(f"dashboard server at {host}:29999 closed the connection")
-        with socket.create_connection((host, 30004), timeout=left()) as s:
-            s.settimeout(left())
-            s.sendall(struct.pack(">HBH", 5, ord("V"), 2))
-            reply = s.recv(16)
-            if len(reply) < 4 or reply[2] != ord("V") or reply[3] != 1:
-                raise BackendError(f"RTDE server at {host}:30004 refused protocol version 2")
-    except TimeoutError as err:
-        raise BackendError(
-            f"controller at {host} accepted the connection but did not answer "
-            f"within {timeout_s} s (stalled?)"
-        ) from err
-    except OSError as err:
-        raise BackendError(f"cannot reach the controller at {host}: {err}") from err
-
-
-def _with_deadline(fn, timeout_s: float, what: str):
-    """Run fn() in a worker thread; BackendError if it has not returned after timeout_s."""
-    box: dict = {}
-
-    def work() -> None:
-        try:
-            box["value"] = fn()
-        except BaseException as err:  # handed to the caller below
-            box["error"] = err
-
-    t = threading.Thread(target=work, name=f"rtde-{what}", daemon=True)
-    t.start()
-    t.join(timeout_s)
-    if t.is_alive():
-        _RETIRED.append(box)  # whatever it returns later must not be destroyed mid-session
-        raise BackendError(f"{what} did not return within {timeout_s} s")
-    if "error" in box:
-        err = box["error"]
-        raise BackendError(f"{what} failed: {err}") from err
-    return box.get("value")
-
-
-# ur_rtde objects of closed sessions. Their C++ destructors run with the GIL held and sleep
-# (0.5 s, longer while a reconnect is pending), freezing every Python thread, heartbeats
-# included; kept here, they are only destroyed at interpreter exit.
-_RETIRED: list[object] = []
-
-
-class _Heartbeat:
-    """Kicks the controller's RTDE watchdog from a thread while connected.
-
-    If this process hangs or dies the kicks stop and the controller halts the program. Kicks
-    share ``lock`` with every other control command: ur_rtde's register handshake is not safe
-    against two commands in flight.
-    """
-
-    def __init__(self, kick, lock: threading.Lock, period_s: float):
-        self._kick, self._lock, self._period = kick, lock, period_s
-        self._stop = threading.Event()
-        self.failures = 0
-        self._thread = threading.Thread(target=self._run, name="rtde-watchdog", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.wait(self._period):
-            if not self._lock.acquire(timeout=self._period):
-                continue  # a command is in flight; it refreshes the watchdog itself
-            try:
-                self.failures = 0 if self._kick() else self.failures + 1
-            except RuntimeError:
-                self.failures += 1
-            finally:
-                self._lock.release()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=1.0)
-
-
 class RTDEBackend(RobotBackend):
     """A UR10e through ur_rtde. ``gripper``: an optional RobotiqGripper (connected here)."""
 
@@ -185,7 +106,7 @@ class RTDEBackend(RobotBackend):
         self._gripper_opening_m = DEFAULT_GRIPPER.stroke_m
         self._gripper_object = False
         self._lock = threading.Lock()  # one control command at a time
-        self._heartbeat: _Heartbeat | None = None
+        self._heartbeat: Heartbeat | None = None
 
     # ----- connection -----
     def connect(self) -> None:
@@ -210,10 +131,10 @@ class RTDEBackend(RobotBackend):
         # A fresh lock per session: a call abandoned in a dead session must not block this one.
         self._lock = threading.Lock()
         handshake(host, timeout)
-        self._r = _with_deadline(
+        self._r = with_deadline(
             lambda: rtde_receive.RTDEReceiveInterface(host), timeout, "RTDEReceiveInterface()"
         )
-        self._c = _with_deadline(
+        self._c = with_deadline(
             lambda: rtde_control.RTDEControlInterface(host), timeout, "RTDEControlInterface()"
         )
         pose = T_to_pose_vector(self.config.safety.T_flange_tcp)
@@ -224,7 +145,7 @@ class RTDEBackend(RobotBackend):
         )
         # Kicks flow before the watchdog is armed, so no gap can trip it; every command takes
         # the lock so a kick never lands inside another command's register handshake.
-        self._heartbeat = _Heartbeat(
+        self._heartbeat = Heartbeat(
             self._c.kickWatchdog, self._lock, 1.0 / (5.0 * self.config.watchdog_hz)
         )
         with self._lock:
@@ -239,7 +160,7 @@ class RTDEBackend(RobotBackend):
             self._heartbeat.stop()
             self._heartbeat = None
         c, r, self._c, self._r = self._c, self._r, None, None
-        _RETIRED.extend(x for x in (c, r) if x is not None)
+        RETIRED.extend(x for x in (c, r) if x is not None)
         # Bounded steps (ur_rtde's own disconnect sleeps 0.5 s): at most 4.5 s in all.
         live = c is not None and c.isConnected()
         for what, fn, limit_s in (
@@ -251,7 +172,7 @@ class RTDEBackend(RobotBackend):
             if fn is None:
                 continue
             try:
-                _with_deadline(fn, limit_s, what)
+                with_deadline(fn, limit_s, what)
             except BackendError as err:
                 errors.append(str(err))
         if errors:
@@ -306,11 +227,11 @@ class RTDEBackend(RobotBackend):
         safety.check_speeds("joint", speed_rad_s, accel_rad_s2, self.config.safety)
         c, r = self._interfaces()
         q0 = np.array(r.getActualQ())
-        duration = _trapezoid_s(float(np.max(np.abs(q - q0))), speed_rad_s, accel_rad_s2)
+        duration = trapezoid_s(float(np.max(np.abs(q - q0))), speed_rad_s, accel_rad_s2)
         self._last_kind = "joint"
 
         def deviation() -> str | None:
-            d = _segment_distance(np.array(r.getActualQ()), q0, q)
+            d = segment_distance(np.array(r.getActualQ()), q0, q)
             return (
                 f"joints {d:.4f} rad off the planned path"
                 if d > self.config.deviation_rad
@@ -334,11 +255,11 @@ class RTDEBackend(RobotBackend):
         c, r = self._interfaces()
         p0 = np.array(r.getActualTCPPose())[:3]
         p1 = T[:3, 3]
-        duration = _trapezoid_s(float(np.linalg.norm(p1 - p0)), speed_m_s, accel_m_s2)
+        duration = trapezoid_s(float(np.linalg.norm(p1 - p0)), speed_m_s, accel_m_s2)
         self._last_kind = "linear"
 
         def deviation() -> str | None:
-            d = _segment_distance(np.array(r.getActualTCPPose())[:3], p0, p1)
+            d = segment_distance(np.array(r.getActualTCPPose())[:3], p0, p1)
             return (
                 f"TCP {d * 1000:.1f} mm off the planned line"
                 if d > self.config.deviation_m
@@ -362,7 +283,7 @@ class RTDEBackend(RobotBackend):
             last_stamp, last_change = r.getTimestamp(), t0
             while True:
                 now = time.monotonic()
-                reason = _safety_stop(r)
+                reason = safety_stop_reason(r)
                 if reason:
                     raise BackendError(f"{what}: {reason}")
                 if not (c.isConnected() and r.isConnected()):
@@ -381,7 +302,7 @@ class RTDEBackend(RobotBackend):
                     t_wait = time.monotonic() + 5 * cfg.monitor_period_s
                     while not reason and time.monotonic() < t_wait:
                         time.sleep(cfg.monitor_period_s / 2)
-                        reason = _safety_stop(r)
+                        reason = safety_stop_reason(r)
                     raise BackendError(f"{what}: {reason or 'the control script stopped running'}")
                 problem = deviation()
                 if problem:
@@ -429,7 +350,7 @@ class RTDEBackend(RobotBackend):
                 self._lock.release()
             return ok
 
-        _with_deadline(send, cfg.stop_timeout_s, what)
+        with_deadline(send, cfg.stop_timeout_s, what)
 
     def set_gripper(self, opening_m: float, speed_m_s: float = 0.1, force_n: float = 60.0) -> bool:
         if self.gripper is None:
@@ -442,29 +363,3 @@ class RTDEBackend(RobotBackend):
     def tcp_pose_for(self, q_rad: np.ndarray) -> np.ndarray:
         """T_base_tcp (4, 4) the controller will report at q_rad (6,) with this TCP."""
         return fk(np.asarray(q_rad, float), self.config.safety.T_flange_tcp)
-
-
-def _safety_stop(r) -> str | None:
-    """'emergency stop' / 'protective stop' from the receive interface, or None."""
-    if r.isEmergencyStopped():
-        return "emergency stop"
-    if r.isProtectiveStopped():
-        return "protective stop"
-    return None
-
-
-def _trapezoid_s(distance: float, v: float, a: float) -> float:
-    """Duration [s] of a rest-to-rest move over distance at speed v, acceleration a."""
-    if distance <= 0:
-        return 0.0
-    if v * v / a > distance:
-        return 2.0 * math.sqrt(distance / a)
-    return v / a + distance / v
-
-
-def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    """Euclidean distance of point x from the segment a-b (any dimension)."""
-    ab = b - a
-    n = float(ab @ ab)
-    s = 0.0 if n == 0 else float(np.clip((x - a) @ ab / n, 0.0, 1.0))
-    return float(np.linalg.norm(x - (a + s * ab)))

@@ -36,17 +36,24 @@ from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
 class SimBackboneConfig:
     """widths: channels at strides 1, 2, 4, 8. d_model: memory/text token width D.
     d_pix: pixel-embedding width (stride 2). text_dim: pooled text input width (MiniLM 384).
-    film_hidden: hidden width of the text MLP that produces the FiLM parameters."""
+    film_hidden: hidden width of the text MLP that produces the FiLM parameters.
+    aux_classes / aux_colors: with > 0, a dense 1x1 head on the stride-2 image features predicts
+    every pixel's class and colour (+1 background each): a training-only auxiliary signal that
+    supervises all objects of a view at once instead of the one a phrase names."""
 
     widths: tuple[int, int, int, int] = (16, 32, 64, 128)
     d_model: int = 256
     d_pix: int = 32
     text_dim: int = MINILM_DIM
     film_hidden: int = 128
+    aux_classes: int = 0
+    aux_colors: int = 0
 
     def __post_init__(self) -> None:
         if len(self.widths) != 4 or any(int(w) < 4 for w in self.widths):
             raise ValueError(f"widths must be 4 channel counts >= 4, got {self.widths}")
+        if self.aux_classes < 0 or self.aux_colors < 0:
+            raise ValueError("aux_classes and aux_colors must be >= 0")
         for f in ("d_model", "d_pix", "text_dim", "film_hidden"):
             if getattr(self, f) < 1:
                 raise ValueError(f"{f} must be >= 1, got {getattr(self, f)}")
@@ -58,6 +65,7 @@ class SimNetOutput(NamedTuple):
     mask_logits: torch.Tensor  # (B, H/2, W/2)
     presence_logit: torch.Tensor  # (B,)
     grid_hw: tuple[int, int]
+    aux_logits: torch.Tensor | None = None  # (B_img, C + 1 + K + 1, H/2, W/2), training only
 
 
 def _cba(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -97,6 +105,8 @@ class SimBackboneNet(nn.Module):
         )
         self.presence_head = nn.Linear(w8, 1)
         self.text_proj = nn.Linear(cfg.text_dim, cfg.d_model)
+        n_aux = (cfg.aux_classes + 1 + cfg.aux_colors + 1) if cfg.aux_classes else 0
+        self.aux_head = nn.Conv2d(w2, n_aux, 1) if n_aux else None
 
     # -- image path (text-independent, cached per capture) --
     def encode(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -141,8 +151,25 @@ class SimBackboneNet(nn.Module):
         presence = self.presence_head(tokens.amax(1))[:, 0]
         return SimNetOutput(memory, pixel_embed, mask_logits, presence, (h, w))
 
-    def forward(self, images: torch.Tensor, text_pooled: torch.Tensor) -> SimNetOutput:
-        return self.condition(self.encode(images), text_pooled)
+    def forward(
+        self, images: torch.Tensor, text_pooled: torch.Tensor, phrases_per_image: int = 1
+    ) -> SimNetOutput:
+        """images (B, 3, H, W); text_pooled (B * k, text_dim) for k = phrases_per_image phrases
+        per image (image-major), or (1, text_dim) for one phrase shared by all images: the image
+        path runs once per image, the text path per phrase.
+        With an aux head, ``aux_logits`` holds its (B, ...) dense logits."""
+        feats = self.encode(images)
+        k = int(phrases_per_image)
+        if k < 1 or (text_pooled.shape[0] != images.shape[0] * k and text_pooled.shape[0] != 1):
+            raise ValueError(
+                f"text_pooled {tuple(text_pooled.shape)} must hold {k} phrase(s) per image for "
+                f"{images.shape[0]} images"
+            )
+        cond = {n: t.repeat_interleave(k, dim=0) for n, t in feats.items()} if k > 1 else feats
+        out = self.condition(cond, text_pooled)
+        if self.aux_head is not None:
+            out = out._replace(aux_logits=self.aux_head(feats["d2"]))
+        return out
 
 
 def count_parameters(module: nn.Module) -> int:

@@ -4,10 +4,12 @@ says "the object is here", and at which threshold.
 Rules (per query over N views, Q queries): presence_mean / presence_max = mean / max over views
 of sigmoid(presence logit); score_max = max over views and queries of sigmoid(score) (the
 paper's "derived from the highest-confidence mask score"); score_consensus = mean over views of
-the best query's sigmoid(score). For each rule the threshold maximising balanced accuracy
-(present found, absent rejected) on half the samples is kept and the rule is scored on the other
-half. Samples use the rig views (0-3), the deployment views. The best rule goes into the decoder
-checkpoint (``presence_rule``, ``presence_threshold``).
+the best query's sigmoid(score); backbone_max = max over views of the frozen backbone's own
+presence head (SAM3 has one too); mask_max = max over views and pixels of the backbone's mask
+probability (an object is there if some pixel is confidently it). For each rule the threshold
+maximising balanced accuracy (present found, absent rejected) on half the samples is kept and
+the rule is scored on the other half. Samples use the rig views (0-3), the deployment views. The
+best rule goes into the decoder checkpoint (``presence_rule``, ``presence_threshold``).
 """
 
 from __future__ import annotations
@@ -18,11 +20,30 @@ import torch
 from perception.training.decoder_task import build_inputs, uses_pixel_pos
 from perception.training.queries import sample_query
 
-RULES = ("presence_mean", "presence_max", "score_max", "score_consensus")
+RULES = (
+    "presence_mean",
+    "presence_max",
+    "score_max",
+    "score_consensus",
+    "backbone_max",
+    "mask_max",
+)
 
 
-def presence_value(rule: str, presence_logit: torch.Tensor, scores: torch.Tensor) -> float:
-    """presence_logit (N,), scores (N, Q) of one query."""
+def presence_value(
+    rule: str,
+    presence_logit: torch.Tensor,
+    scores: torch.Tensor,
+    backbone_presence: torch.Tensor | None = None,
+    backbone_mask: torch.Tensor | None = None,
+) -> float:
+    """presence_logit (N,), scores (N, Q) of one query from the decoder; backbone_presence (N,)
+    or a scalar, backbone_mask (N, h, w): the backbone's logits (needed by the backbone rules)."""
+    if rule in ("backbone_max", "mask_max"):
+        sig = backbone_presence if rule == "backbone_max" else backbone_mask
+        if sig is None:
+            raise ValueError(f"presence rule {rule!r} needs the backbone's outputs")
+        return float(torch.as_tensor(sig).float().max().sigmoid())
     if rule == "presence_mean":
         return float(presence_logit.sigmoid().mean())
     if rule == "presence_max":
@@ -63,12 +84,15 @@ def calibrate_presence(
     pp = uses_pixel_pos(decoder, net)
     for i in range(0, n, 8):
         chunk = items[i : i + 8]
-        kw, _, _, primary = build_inputs(net, cache, text_cache, chunk, [False] * len(chunk), pp)
-        out = decoder(**kw)
+        batch = build_inputs(net, cache, text_cache, chunk, [False] * len(chunk), pp)
+        out = decoder(**batch.kw)
         for b in range(len(chunk)):
-            y.append(int(primary[b]) >= 0)
+            y.append(int(batch.primary[b]) >= 0)
+            bb = batch.backbone[b]
             for r in RULES:
-                vals[r].append(presence_value(r, out.presence_logit[b], out.scores[b]))
+                vals[r].append(
+                    presence_value(r, out.presence_logit[b], out.scores[b], bb[0], bb[1])
+                )
     y = np.array(y)
     half = np.arange(len(y)) % 4 < 2
     res = {}

@@ -79,11 +79,24 @@ def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
     vocab = load_vocabulary()
     text = run_text(cfg)
     torch.manual_seed(st.train.seed)
-    net = SimBackboneNet(SimBackboneConfig(widths=st.widths))
+    n_aux = (len(vocab.classes), len(vocab.colors)) if st.aux_weight > 0 else (0, 0)
+    net = SimBackboneNet(
+        SimBackboneConfig(widths=st.widths, aux_classes=n_aux[0], aux_colors=n_aux[1])
+    )
     net.to(memory_format=torch.channels_last)
     store = ViewStore.load(cfg.train_data, st.max_scenes)
     val = ViewStore.load(cfg.val_data, 100)
-    task = PretrainTask(net, store, text, vocab, st.batch_size, st.train.seed, crop=st.crop)
+    task = PretrainTask(
+        net,
+        store,
+        text,
+        vocab,
+        st.batch_size,
+        st.train.seed,
+        crop=st.crop,
+        phrases_per_image=st.phrases_per_image,
+        aux_weight=st.aux_weight,
+    )
     log = {
         "train_scenes": int(store.rgb.shape[0]),
         "train_views": int(store.rgb.shape[0] * store.rgb.shape[1]),

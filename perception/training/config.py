@@ -3,7 +3,8 @@
 Top level: name, out (run folder), train_data / val_data (datagen folders), seed, threads,
 ship (folder the final checkpoints are copied to, or null), base (a run folder whose text cache,
 pretrain/ and cache/ the decoder stage uses: ablations share one backbone), and the stages:
-- pretrain: backbone widths, batch_size, max_scenes, val_every, train (a TrainConfig mapping);
+- pretrain: backbone widths, batch_size (views), phrases_per_image, aux_weight (dense class /
+  colour loss; 0 = no aux head), max_scenes, crop, val_every, train (a TrainConfig mapping);
 - cache: max_scenes (train scenes whose frozen-backbone features are cached), val_scenes;
 - decoder: config (registry name), overrides, n_views, batch_size, frame_aug (probability of
   expressing positions in the first view's camera frame, as pose-free geometry does),
@@ -41,12 +42,18 @@ class PretrainStage:
     batch_size: int = 32
     max_scenes: int | None = None
     crop: int | None = None
+    phrases_per_image: int = 1
+    aux_weight: float = 0.0
     val_every: int = 500
     train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=1e-3, weight_decay=1e-4))
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ValueError(f"pretrain.batch_size must be >= 1, got {self.batch_size}")
+        if self.phrases_per_image < 1:
+            raise ValueError(f"pretrain.phrases_per_image must be >= 1: {self.phrases_per_image}")
+        if self.aux_weight < 0:
+            raise ValueError(f"pretrain.aux_weight must be >= 0, got {self.aux_weight}")
 
 
 @dataclass(frozen=True)

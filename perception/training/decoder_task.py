@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -68,11 +69,25 @@ def uses_pixel_pos(decoder, net) -> int:
     return modes[extra]
 
 
-def build_inputs(net, cache: FeatureCache, text_cache, items, frame_aug_flags, pixel_pos=0):
+class DecoderBatch(NamedTuple):
+    """kw: the decoder's keyword inputs; masks: B tensors (K_b, N, h, w) of the phrase's
+    instances; centers: B tensors (K_b, 3) [m]; primary: (B,) commanded instance (-1 absent);
+    backbone: B pairs (presence logits (N,), mask logits (N, h, w)) of the frozen backbone."""
+
+    kw: dict
+    masks: list
+    centers: list
+    primary: torch.Tensor
+    backbone: list
+
+
+def build_inputs(
+    net, cache: FeatureCache, text_cache, items, frame_aug_flags, pixel_pos=0
+) -> DecoderBatch:
     """items: (scene, views, QuerySpec) triples -> decoder kwargs + GT lists."""
-    mems, pixs, poss, vals, masks, cents = [], [], [], [], [], []
+    mems, pixs, poss, vals, masks, cents, bbs = [], [], [], [], [], [], []
     for (s, views, q), cam in zip(items, frame_aug_flags, strict=True):
-        mem, pix, mlog, _ = condition_views(
+        mem, pix, mlog, pres = condition_views(
             net, cache, s, views, text_cache.pooled([q.target_phrase])
         )
         pos = np.asarray(cache.a["pos"][s][list(views)], np.float64)
@@ -95,6 +110,7 @@ def build_inputs(net, cache: FeatureCache, text_cache, items, frame_aug_flags, p
             if q.positives
             else np.zeros((0, *lab.shape), bool)
         )
+        bbs.append((pres, mlog))
         mems.append(mem)
         pixs.append(pix)
         poss.append(torch.from_numpy(pos).float())
@@ -114,7 +130,7 @@ def build_inputs(net, cache: FeatureCache, text_cache, items, frame_aug_flags, p
     primary = torch.tensor(
         [q.positives.index(q.primary) if q.primary is not None else -1 for _, _, q in items]
     )
-    return kw, masks, cents, primary
+    return DecoderBatch(kw, masks, cents, primary, bbs)
 
 
 class DecoderTask:
@@ -157,9 +173,15 @@ class DecoderTask:
         return build_inputs(self.net, self.cache, self.text, items, flags, self.pixel_pos)
 
     def loss(self, model, batch):
-        kw, masks, cents, primary = batch
-        out = model(**kw)
-        return matched_loss(out, masks, cents, primary, kw["qualifier_index"], self.cross_view)
+        out = model(**batch.kw)
+        return matched_loss(
+            out,
+            batch.masks,
+            batch.centers,
+            batch.primary,
+            batch.kw["qualifier_index"],
+            self.cross_view,
+        )
 
 
 def save_decoder(decoder, path: Path, config_name: str, backbone: str, extra: dict) -> Path:

@@ -28,18 +28,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from perception.centroid import TABLE_PLANE, fit_support_plane
-from perception.spatial.parser import parse_query
-from perception.spatial.selection import Candidates, select
-from perception.training.calibrate import presence_value
-from perception.training.candidates import build_instances, components
-from perception.training.decoder_task import pixel_inputs, uses_pixel_pos
+from perception.training.eval_query import (
+    MEMBER_RULE,
+    RIG_VIEWS,
+    BackboneVariant,
+    DecoderVariant,
+    SceneContext,
+    run_query,
+)
 from perception.training.matching import to_frame
-from perception.training.pretrain import upsample_logits
 from perception.training.queries import KINDS, sample_query
 
-RIG_VIEWS = (0, 1, 2, 3)
-MEMBER_RULE = {"min_score": 0.3, "rel_score": 0.0}  # set by --min-score / --rel-score
+__all__ = ["BackboneVariant", "DecoderVariant", "evaluate", "run_query", "summarize"]
+
 GROUND_RADIUS_M = 0.06
 
 
@@ -69,6 +70,13 @@ def add_arguments(parser) -> None:
         default=30,
         help="scenes also run with pose-free geometry (full model)",
     )
+    parser.add_argument(
+        "--phrasing",
+        default="val",
+        choices=["val", "train"],
+        help="query words: val = held-out synonyms, combinations and phrasings (the protocol); "
+        "train = training words on the held-out scenes",
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
         "--min-score", type=float, default=0.3, help="candidate member: confidence >= this ..."
@@ -86,174 +94,25 @@ def add_arguments(parser) -> None:
     )
 
 
-class SceneContext:
-    """One scene's rig views: backbone features, calibrated (and optional pose-free) geometry."""
-
-    def __init__(self, net, scene, posefree: bool):
-        from perception.modeling.world_pe import token_positions
-
-        v = list(RIG_VIEWS)
-        self.scene, self.views = scene, v
-        x = torch.from_numpy(scene.rgb[v]).permute(0, 3, 1, 2).float().div_(255.0)
-        with torch.no_grad():
-            self.feats = net.encode(x)
-        gh, gw = self.feats["f8"].shape[-2:]
-        self.hw = scene.rgb.shape[1:3]
-        self.gt_masks = scene.mask[v]
-        depth, K = scene.depth_m[v], scene.K[v]
-        self.posefree_error: str | None = None
-        self.geo = {
-            "calibrated": self._geometry(
-                depth, K, scene.T_world_cam[v], (gh, gw), token_positions, TABLE_PLANE, np.eye(4)
-            )
-        }
-        if posefree:
-            try:
-                self.geo["posefree"] = self._posefree(depth, K, (gh, gw), token_positions)
-            except ValueError as e:  # GeometryError: views do not overlap enough
-                self.posefree_error = f"{type(e).__name__}: {e}"
-
-    @staticmethod
-    def _geometry(depth, K, T, grid, token_positions, plane, T_frame_world):
-        from perception.geometry.base import unproject
-
-        pts = unproject(depth, K, T)
-        valid = np.isfinite(pts).all(-1) & (depth > 0)
-        pts = np.nan_to_num(pts).astype(np.float64)
-        pos, ok = token_positions(
-            torch.from_numpy(depth).double()[None],
-            torch.from_numpy(K).double()[None],
-            torch.from_numpy(T).double()[None],
-            grid,
-        )
-        return {
-            "points": pts,
-            "valid": valid,
-            "pos": pos.float(),
-            "pos_valid": ok,
-            "plane": plane,
-            "T_frame_world": T_frame_world,
-        }
-
-    def _posefree(self, depth, K, grid, token_positions):
-        from perception.capture import Capture, View
-        from perception.geometry.posefree import PoseFreeProvider
-
-        s = self.scene
-        cap = Capture(tuple(View(f"v{i}", s.rgb[i], s.depth_m[i], s.K[i]) for i in self.views))
-        g = PoseFreeProvider().estimate(cap)
-        T = np.asarray(g.T_world_cam, np.float64)
-        geo = self._geometry(
-            depth, K, T, grid, token_positions, None, np.linalg.inv(s.T_world_cam[self.views[0]])
-        )
-        pts = geo["points"][geo["valid"]]
-        rng = np.random.default_rng(0)
-        geo["plane"] = fit_support_plane(pts[rng.choice(len(pts), min(4000, len(pts)), False)], rng)
-        return geo
-
-
-class DecoderVariant:
-    def __init__(self, name, decoder, net, text_cache):
-        self.name, self.decoder, self.net, self.text = name, decoder, net, text_cache
-        self.pixel_pos = uses_pixel_pos(decoder, net)
-        self.rule = getattr(decoder, "presence_rule", "presence_mean")
-        self.threshold = float(getattr(decoder, "presence_threshold", 0.5))
-
-    @torch.no_grad()
-    def predict(self, ctx: SceneContext, phrase: str, qualifier: int, geo: dict):
-        o = self.net.condition(ctx.feats, self.text.pooled([phrase]))
-        tok, pad = self.text.tokens([phrase])
-        pix = pixel_inputs(
-            o.pixel_embed,
-            torch.from_numpy(geo["points"][:, 1::2, 1::2]).float(),
-            torch.from_numpy(geo["valid"][:, 1::2, 1::2]),
-            self.pixel_pos,
-            o.mask_logits,
-        )
-        out = self.decoder(
-            o.memory[None],
-            geo["pos"],
-            self.net.text_proj(tok),
-            pix[None],
-            torch.tensor([qualifier]),
-            geo["pos_valid"],
-            pad,
-        )
-        probs = upsample_logits(out.mask_logits[0], ctx.hw).sigmoid().numpy()
-        pres = presence_value(self.rule, out.presence_logit[0], out.scores[0])
-        return (
-            probs,
-            out.scores[0].sigmoid().numpy(),
-            pres,
-            out.centroid[0].numpy(),
-        )
-
-
-class BackboneVariant:
-    name = "backbone alone"
-    threshold = 0.5  # mean over views of its presence head
-
-    def __init__(self, net, text_cache):
-        self.net, self.text = net, text_cache
-
-    @torch.no_grad()
-    def predict(self, ctx: SceneContext, phrase: str, qualifier: int, geo: dict):
-        o = self.net.condition(ctx.feats, self.text.pooled([phrase]))
-        prob = upsample_logits(o.mask_logits, ctx.hw).sigmoid().numpy()
-        pres = o.presence_logit.sigmoid().numpy()
-        comps = [components(prob[n]) for n in range(prob.shape[0])]
-        M = max(1, max(len(c) for c in comps))
-        probs = np.zeros((prob.shape[0], M, *ctx.hw), np.float32)
-        conf = np.zeros((prob.shape[0], M), np.float32)
-        for n, cs in enumerate(comps):
-            for m, c in enumerate(cs):
-                probs[n, m], conf[n, m] = c, pres[n] * float(c[c > 0.5].mean())
-        return probs, conf, float(pres.mean()), None
-
-
-def _instances(variant, ctx, phrase, qual, geo):
-    probs, conf, presence, head = variant.predict(ctx, phrase, qual, geo)
-    insts = build_instances(
-        probs, conf, geo["points"], geo["valid"], geo["plane"], head, **MEMBER_RULE
-    )
-    return insts, probs, presence
-
-
-def run_query(variant, ctx: SceneContext, text: str, geo: dict):
-    """-> (chosen Instance or None, all query probs (N, M, H, W), presence)."""
-    p = parse_query(text)
-    insts, probs, presence = _instances(variant, ctx, p.target_phrase, p.qualifier_index, geo)
-    if presence < variant.threshold or not insts:
-        return None, probs, presence
-    cands = Candidates(
-        np.stack([i.centroid_m for i in insts]),
-        sizes=np.array([i.size_px for i in insts]),
-        extents_m=np.stack([i.extent_m for i in insts]),
-        scores=np.array([i.score for i in insts]),
-    )
-    refs = None
-    if p.relation is not None:
-        r_insts, _, r_pres = _instances(variant, ctx, p.reference_phrase, 0, geo)
-        if not r_insts:
-            return None, probs, presence
-        refs = Candidates(
-            np.stack([i.centroid_m for i in r_insts]),
-            sizes=np.array([i.size_px for i in r_insts]),
-            extents_m=np.stack([i.extent_m for i in r_insts]),
-            scores=np.array([i.score for i in r_insts]),
-        )
-    sel = select(p, cands, refs)
-    return (insts[sel.index] if sel.index is not None else None), probs, presence
-
-
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
     u = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / u) if u else 0.0
 
 
-def score_query(ctx, q, chosen, probs, geo_name, geo) -> dict:
+def uses_held_out_words(text: str, held_out_words) -> bool:
+    """Whether the query names a colour or class with a word no training query contains."""
+    words = set(text.lower().replace(",", " ").split())
+    return bool(words & set(held_out_words))
+
+
+def score_query(ctx, q, chosen, probs, geo_name, geo, held_out_words=()) -> dict:
     """One query's record (see module docstring)."""
-    rec = {"kind": q.kind, "present": q.present, "found": chosen is not None}
+    rec = {
+        "kind": q.kind,
+        "present": q.present,
+        "found": chosen is not None,
+        "held_out": uses_held_out_words(q.text, held_out_words),
+    }
     objs = ctx.scene.objects
     if not q.present:
         rec["ground_ok"] = chosen is None
@@ -312,6 +171,11 @@ def summarize(records: list[dict]) -> dict:
     m["oracle_gap"] = m["oracle_miou"] - m["miou"]
     for k in KINDS:
         m[f"grounding_{k}"] = _mean([r["ground_ok"] for r in records if r["kind"] == k])
+    for tag, held in (("seen_words", False), ("held_out_words", True)):
+        sub = [r for r in records if r.get("held_out", False) == held]
+        m[f"share_{tag}"] = len(sub) / max(1, len(records))
+        m[f"grounding_{tag}"] = _mean([r["ground_ok"] for r in sub])
+        m[f"miou_{tag}"] = _mean([x for r in sub if r["present"] for x in r["iou"]])
     for src in ("view", "fused", "head"):
         e = np.array([r[f"err_{src}"] for r in pres if f"err_{src}" in r])
         if len(e):
@@ -328,13 +192,24 @@ def _mean(x) -> float:
 
 
 def evaluate(
-    variants, net, data_root, n_scenes, seeds, posefree_scenes, vocab, progress=True
+    variants,
+    net,
+    data_root,
+    n_scenes,
+    seeds,
+    posefree_scenes,
+    vocab,
+    progress=True,
+    phrasing: str = "val",
 ) -> dict:
+    """phrasing: "val" (the held-out vocabulary and phrasings: the issue's protocol) or
+    "train" (training words on the held-out scenes)."""
     from tqdm import tqdm
 
     from perception.training.data import ShardStore
 
     store = ShardStore(data_root)
+    held = vocab.held_out_words()
     recs: dict[tuple, list] = {}
     times, pf_tried, pf_errors = [], 0, []
     bar = tqdm(total=n_scenes, unit="scene", disable=not progress)
@@ -352,7 +227,7 @@ def evaluate(
             for seed in seeds:
                 for ki, kind in enumerate(KINDS):
                     rng = np.random.default_rng([seed, scene.seed, ki])
-                    q = sample_query(objs, vocab, "val", rng, kind=kind)
+                    q = sample_query(objs, vocab, phrasing, rng, kind=kind)
                     if q is None:
                         continue
                     for vi, var in enumerate(variants):
@@ -366,7 +241,7 @@ def evaluate(
                             if vi == 0 and gname == "calibrated":
                                 times.append(time.perf_counter() - t0)
                             recs.setdefault((var.name, seed, gname), []).append(
-                                score_query(ctx, q, chosen, probs, gname, geo)
+                                score_query(ctx, q, chosen, probs, gname, geo, held)
                             )
             i += 1
             bar.update(1)
@@ -376,6 +251,7 @@ def evaluate(
     out: dict = {
         "scenes": i,
         "seeds": list(seeds),
+        "phrasing": phrasing,
         "query_ms_median": float(np.median(times) * 1e3) if times else None,
         "posefree_scenes_tried": pf_tried,
         "posefree_failures": len(pf_errors),
@@ -412,7 +288,7 @@ def run(args) -> int:
         import shutil
 
         shutil.copy2(args.text_cache, out / "text_cache.pt")
-    text = TextCache.load_or_build(out / "text_cache.pt", vocab, splits=("val",))
+    text = TextCache.load_or_build(out / "text_cache.pt", vocab, splits=(args.phrasing,))
     net = load_backbone_net(ck / "sim_backbone.pt")
     variants = [DecoderVariant("full", load_decoder(ck / "gasa_decoder.pt"), net, text)]
     for spec in args.ablation:
@@ -421,7 +297,16 @@ def run(args) -> int:
             raise ValueError(f"--ablation wants NAME=PATH, got {spec!r}")
         variants.append(DecoderVariant(name, load_decoder(path), net, text))
     variants.append(BackboneVariant(net, text))
-    res = evaluate(variants, net, args.data, args.scenes, args.seeds, args.posefree_scenes, vocab)
+    res = evaluate(
+        variants,
+        net,
+        args.data,
+        args.scenes,
+        args.seeds,
+        args.posefree_scenes,
+        vocab,
+        phrasing=args.phrasing,
+    )
     res["checkpoints"] = str(ck)
     (out / "metrics.json").write_text(json.dumps(res, indent=1))
     (out / "metrics.md").write_text(write_markdown(res))

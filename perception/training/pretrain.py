@@ -72,7 +72,9 @@ def view_sample(
 
 
 class PretrainTask:
-    """Task for loop.train: batches of B (view, phrase, union mask) samples."""
+    """Task for loop.train: batches of B views, each with ``phrases_per_image`` sampled phrases
+    and their union masks (the image path runs once per view, so extra phrases cost little).
+    With the net's aux head, every view's dense class / colour maps are supervised too."""
 
     def __init__(
         self,
@@ -85,31 +87,48 @@ class PretrainTask:
         augment: bool = True,
         presence_weight: float = 0.5,
         crop: int | None = None,
+        phrases_per_image: int = 1,
+        aux_weight: float = 0.5,
     ):
+        if phrases_per_image < 1:
+            raise ValueError(f"phrases_per_image must be >= 1, got {phrases_per_image}")
         self.model = net
         self.crop = crop
         self.store, self.text, self.vocab = store, text_encoder, vocab
         self.batch_size, self.seed, self.augment = batch_size, seed, augment
         self.presence_weight = presence_weight
+        self.k, self.aux_weight = int(phrases_per_image), float(aux_weight)
+
+    def _phrases(self, s: int, v: int, rng):
+        out = []
+        for _ in range(20 * self.k):
+            q = view_sample(self.store, s, v, self.vocab, "train", rng)
+            if q is not None:
+                out.append(q)
+            if len(out) == self.k:
+                return out
+        return None
 
     def batch(self, step: int, rank: int, world_size: int):
         rng = np.random.default_rng([self.seed, step, rank, 1])
         S, V = self.store.rgb.shape[:2]
-        imgs, texts, targets, present = [], [], [], []
+        imgs, labels, texts, targets, present = [], [], [], [], []
         while len(imgs) < self.batch_size:
             s, v = int(rng.integers(S)), int(rng.integers(V))
-            out = view_sample(self.store, s, v, self.vocab, "train", rng)
-            if out is None:
+            qs = self._phrases(s, v, rng)
+            if qs is None:
                 continue
-            img, tgt = self.store.rgb[s, v], out[1]
+            img, lab = self.store.rgb[s, v], self.store.mask[s, v]
+            tg = np.stack([q[1] for q in qs])  # (k, H, W)
             if self.augment and rng.random() < 0.5:  # phrases have no spatial words: flip is safe
-                img, tgt = img[:, ::-1], tgt[:, ::-1]
+                img, lab, tg = img[:, ::-1], lab[:, ::-1], tg[:, :, ::-1]
             if self.crop:
-                img, tgt = _crop(img, tgt, self.crop, rng)
+                img, lab, tg = _crop(img, lab, tg, self.crop, rng)
             imgs.append(np.ascontiguousarray(img))
-            texts.append(out[0])
-            targets.append(np.ascontiguousarray(tgt))
-            present.append(out[2])
+            labels.append(self._dense_labels(s, np.ascontiguousarray(lab)))
+            texts += [q[0] for q in qs]
+            targets.append(np.ascontiguousarray(tg))
+            present += [q[2] for q in qs]
         x = torch.from_numpy(np.stack(imgs)).permute(0, 3, 1, 2).float().div_(255.0)
         if self.augment:  # brightness / contrast jitter
             g = torch.from_numpy(rng.uniform(0.85, 1.15, (len(imgs), 1, 1, 1))).float()
@@ -118,28 +137,60 @@ class PretrainTask:
         return {
             "images": x,
             "text": self.text.encode(texts).pooled,
-            "target": torch.from_numpy(np.stack(targets)),
+            "target": torch.from_numpy(np.concatenate(targets)),
             "present": torch.tensor(present, dtype=torch.float32),
+            "labels": torch.from_numpy(np.stack(labels)),  # (B, 2, H, W): class, colour
         }
 
+    def _dense_labels(self, s: int, inst: np.ndarray) -> np.ndarray:
+        """Instance ids (H, W) (0 background, k + 1 object k) -> (2, H, W) int64 class + 1 and
+        colour + 1 (0 background)."""
+        o = self.store.objects[s]
+        cls = np.array([0] + [self.vocab.classes.index(c) + 1 for c in o.cls], np.int64)
+        col = np.array([0] + [self.vocab.colors.index(c) + 1 for c in o.color], np.int64)
+        ids = inst.astype(np.int64)
+        ids = np.where(ids < len(cls), ids, 0)  # ids beyond the objects (none expected): background
+        return np.stack([cls[ids], col[ids]])
+
     def loss(self, model, batch):
-        out = model(batch["images"], batch["text"])
-        return pretrain_loss(
+        out = model(batch["images"], batch["text"], self.k)
+        total, parts = pretrain_loss(
             out.mask_logits,
             out.presence_logit,
             batch["target"],
             batch["present"],
             self.presence_weight,
         )
+        if out.aux_logits is not None and self.aux_weight > 0:
+            aux = aux_loss(out.aux_logits, batch["labels"], self.vocab)
+            parts["aux"] = aux.item()
+            total = total + self.aux_weight * aux
+        return total, parts
 
 
-def _crop(img: np.ndarray, tgt: np.ndarray, size: int, rng):
-    """A size x size window (same pixel scale, fewer pixels: faster steps) that contains the
-    target's centre when there is a target."""
-    H, W = tgt.shape
+def aux_loss(aux_logits: torch.Tensor, labels: torch.Tensor, vocab: Vocabulary) -> torch.Tensor:
+    """aux_logits (B, C + 1 + K + 1, h, w) at stride 2; labels (B, 2, H, W) -> mean of the class
+    and colour cross-entropies at image resolution."""
+    nc = len(vocab.classes) + 1
+    if aux_logits.shape[1] != nc + len(vocab.colors) + 1:
+        raise ValueError(
+            f"aux head has {aux_logits.shape[1]} channels; the vocabulary needs "
+            f"{nc} classes + {len(vocab.colors) + 1} colours"
+        )
+    up = F.interpolate(aux_logits, size=labels.shape[-2:], mode="bilinear", align_corners=False)
+    return 0.5 * (
+        F.cross_entropy(up[:, :nc], labels[:, 0]) + F.cross_entropy(up[:, nc:], labels[:, 1])
+    )
+
+
+def _crop(img: np.ndarray, lab: np.ndarray, tgt: np.ndarray, size: int, rng):
+    """A size x size window (same pixel scale, fewer pixels: faster steps) of the image (H, W, 3),
+    instance labels (H, W) and targets (k, H, W) that contains the first target's centre when it
+    has one."""
+    H, W = lab.shape
     if size >= min(H, W):
-        return img, tgt
-    ys, xs = np.nonzero(tgt)
+        return img, lab, tgt
+    ys, xs = np.nonzero(tgt[0])
     if len(ys):
         cy, cx = int(ys.mean()), int(xs.mean())
         y0 = (
@@ -154,7 +205,8 @@ def _crop(img: np.ndarray, tgt: np.ndarray, size: int, rng):
         )
     else:
         y0, x0 = int(rng.integers(H - size + 1)), int(rng.integers(W - size + 1))
-    return img[y0 : y0 + size, x0 : x0 + size], tgt[y0 : y0 + size, x0 : x0 + size]
+    win = (slice(y0, y0 + size), slice(x0, x0 + size))
+    return img[win], lab[win], tgt[:, win[0], win[1]]
 
 
 def upsample_logits(logits: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:

@@ -28,10 +28,11 @@ def quick_eval(
     pred, orac, absent_ok, present_ok = [], [], [], []
     for i in range(0, n, 8):
         chunk = items[i : i + 8]
-        kw, masks, _, primary = build_inputs(
+        batch = build_inputs(
             net, cache, text_cache, chunk, [False] * len(chunk), uses_pixel_pos(decoder, net)
         )
-        out = decoder(**kw)
+        masks, primary = batch.masks, batch.primary
+        out = decoder(**batch.kw)
         B, N, Q, H, W = out.mask_logits.shape
         for b in range(B):
             found = bool(out.presence_logit[b].sigmoid().mean() > 0.5)

@@ -35,8 +35,8 @@ def _fmt(mean: float, std: float, pct: bool = False) -> str:
 def write_markdown(res: dict) -> str:
     v = res["variants"]
     lines = [
-        f"# Perception evaluation ({res['scenes']} val scenes, 4 rig views, seeds "
-        f"{res['seeds']}; mean ± std over seeds)",
+        f"# Perception evaluation ({res['scenes']} val scenes, 4 rig views, "
+        f"{res.get('phrasing', 'val')} phrasing, seeds {res['seeds']}; mean ± std over seeds)",
         "",
     ]
     lines += [
@@ -72,6 +72,25 @@ def write_markdown(res: dict) -> str:
             )
             + " |"
         )
+    lines += [
+        "",
+        "## By vocabulary: queries with a held-out colour/class word against the others",
+        "",
+        "| variant | share held-out | grounding seen [%] | grounding held-out [%] "
+        "| mIoU seen | mIoU held-out |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, geos in v.items():
+        g = geos["calibrated"]
+        keys = [
+            ("share_held_out_words", True),
+            ("grounding_seen_words", True),
+            ("grounding_held_out_words", True),
+            ("miou_seen_words", False),
+            ("miou_held_out_words", False),
+        ]
+        cells = [_fmt(g["mean"].get(k), g["std"].get(k, 0.0), pct) for k, pct in keys]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## Localization error of correctly grounded queries",

@@ -230,15 +230,9 @@ class LocalizerMode:
 
     def locate(self, obs: Observation, phrase: str) -> Perceived:
         cap = self._capture_for_geometry(obs.capture)
-        pre = {}
-        if isinstance(getattr(self.localizer, "decoder", None), _PixelPositionAdapter):
-            state = self.localizer.set_capture(cap)  # the capture stages run here, not in locate
-            self.localizer.decoder.set_geometry(state.geometry)
-            pre = dict(state.timings_s)
         res = self.localizer.locate(cap, phrase)
         detail = res.to_json()
-        timings = {**pre, **res.timings_s}
-        timings["total"] = timings.get("total", 0.0) + sum(pre.values())
+        timings = dict(res.timings_s)
         if res.centroid_m is None:
             return _empty(res.status, res.message, timings, detail)
         geo = self.localizer.set_capture(cap).geometry  # cached: no recomputation
@@ -271,50 +265,6 @@ class LocalizerMode:
             detail,
             gc,
         )
-
-
-class _PixelPositionAdapter:
-    """Feeds a decoder trained with positional pixel channels (perception/training/README.md:
-    the backbone's pixel embeddings + 27 Fourier channels of each pixel's 3D point, from
-    ``perception.training.pixel_features``) when the Localizer passes the bare embeddings.
-    A stop-gap until the Localizer appends them itself: it is a no-op once the embeddings
-    arrive with the decoder's ``pix_dim`` channels. ``set_geometry`` before each locate."""
-
-    def __init__(self, decoder) -> None:
-        self._decoder = decoder
-        self._points = self._valid = None
-
-    def __getattr__(self, name):
-        return getattr(self._decoder, name)
-
-    def set_geometry(self, geo) -> None:
-        import torch
-
-        from perception.modeling.world_pe import unproject_depth
-
-        depth = torch.from_numpy(np.nan_to_num(np.asarray(geo.depth_m, np.float64), nan=0.0))
-        pw, pv = unproject_depth(depth, torch.from_numpy(geo.K), torch.from_numpy(geo.T_world_cam))
-        self._points, self._valid = pw, pv
-
-    def __call__(self, **kw):
-        import torch
-
-        from perception.training.pixel_features import pixel_position_features
-
-        pix = kw["pixel_embeddings"]  # (1, N, C, h, w)
-        need = self._decoder.cfg.pix_dim - pix.shape[2]
-        if need > 0:
-            stride = self._points.shape[1] // pix.shape[-2]
-            pts = self._points[:, stride // 2 :: stride, stride // 2 :: stride]
-            ok = self._valid[:, stride // 2 :: stride, stride // 2 :: stride]
-            feats = pixel_position_features(pts.float(), ok)
-            if feats.shape[1] != need:
-                raise PerceptionModeError(
-                    f"decoder wants {self._decoder.cfg.pix_dim} pixel channels, the backbone "
-                    f"gives {pix.shape[2]} and the positional features {feats.shape[1]}"
-                )
-            kw["pixel_embeddings"] = torch.cat([pix, feats[None].to(pix.dtype)], dim=2)
-        return self._decoder(**kw)
 
 
 def _frame_to_base(frame: str, capture) -> np.ndarray:
@@ -483,7 +433,5 @@ def build_mode(spec: ModeSpec):
     )
     backbone = build_backbone("sim", **({"checkpoint": str(bb)} if bb.is_file() else {}))
     dec = None if decoder == "none" else load_decoder(cfg.decoder_checkpoint, cfg.decoder_config)
-    if dec is not None and dec.cfg.pix_dim > backbone.net.cfg.d_pix:
-        dec = _PixelPositionAdapter(dec)
     provider = _provider(spec.geometry)
     return LocalizerMode(spec.name, Localizer(backbone, dec, provider, cfg), spec.geometry, weights)

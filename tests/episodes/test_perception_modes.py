@@ -104,31 +104,3 @@ def test_random_weight_localizer_episode_runs(cube_spec, fast_config):
     assert rec["failure"] != "error", rec.get("traceback")
     assert rec["perception"]["status"] in ("found", "not_found", "ambiguous")
     assert {"image_encoder", "decoder", "total"} <= set(rec["timings_s"]["perception_stages"])
-
-
-def test_pixel_position_adapter_appends_training_channels_only_when_missing():
-    import torch
-
-    from perception.training.pixel_features import pixel_channels
-    from sim.episodes.perception_modes import _PixelPositionAdapter
-
-    seen = []
-
-    class _Dec:
-        cfg = SimpleNamespace(pix_dim=32 + pixel_channels())
-        world_pe = None
-
-        def __call__(self, **kw):
-            seen.append(kw["pixel_embeddings"].shape)
-            return "out"
-
-    N, H, W = 2, 16, 16
-    K = np.array([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]])
-    geo = SimpleNamespace(depth_m=np.ones((N, H, W), np.float32), K=np.stack([K] * N),
-                          T_world_cam=np.stack([np.eye(4)] * N))  # fmt: skip
-    ad = _PixelPositionAdapter(_Dec())
-    ad.set_geometry(geo)
-    assert ad.world_pe is None  # attributes pass through
-    assert ad(pixel_embeddings=torch.zeros(1, N, 32, H // 2, W // 2)) == "out"
-    assert ad(pixel_embeddings=torch.zeros(1, N, _Dec.cfg.pix_dim, H // 2, W // 2)) == "out"
-    assert seen == [(1, N, _Dec.cfg.pix_dim, H // 2, W // 2)] * 2

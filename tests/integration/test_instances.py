@@ -66,3 +66,20 @@ def test_neighbouring_objects_stay_apart():
     assert len(inst) == 2
     ys = sorted(float(i.center_m[1]) for i in inst)
     np.testing.assert_allclose(ys, [0.0, 0.075], atol=0.004)
+
+
+def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
+    from perception.instances import split_components
+
+    probs = np.zeros((2, 1, 20, 20), np.float32)
+    probs[0, 0, 2:6, 2:6] = 0.9  # two separated blobs in view 0
+    probs[0, 0, 12:18, 12:18] = 0.7
+    probs[0, 0, 0, 19] = 0.9  # a 1-pixel speck: noise
+    probs[1, 0, 5:9, 5:9] = 0.8  # one blob in view 1
+    out, scores = split_components(probs, np.array([1.0, 0.5]))
+    assert out.shape == (2, 2, 20, 20) and scores.shape == (2, 2)
+    # the components partition the thresholded mask, minus the speck
+    assert not out[0, :, 0, 19].any()
+    assert (out[0] > 0.5).sum() == 16 + 36
+    assert np.allclose(sorted(scores[0]), [0.7, 0.9])
+    assert np.isclose(scores[1, 0], 0.4) and scores[1, 1] == 0.0 and not out[1, 1].any()

@@ -4,6 +4,7 @@ shards (structure and sanity of the numbers), shipped float16 decoder checkpoint
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
@@ -84,8 +85,35 @@ def test_protocol_runs_on_synthetic_scenes_and_reports_every_metric(synth_data, 
         assert k in m["mean"] and k in m["std"]
     # the oracle picks the best query per view: never below the predicted mask's IoU
     assert m["mean"]["oracle_miou"] >= m["mean"]["miou"] - 1e-9
+    shares = m["mean"]["share_seen_words"] + m["mean"]["share_held_out_words"]
+    assert shares == pytest.approx(1.0)
     md = write_markdown(res)
-    assert "| full |" in md and "backbone alone" in md
+    assert "| full |" in md and "backbone alone" in md and "held-out" in md
+    # training phrasing never uses a held-out word
+    res_t = evaluate(
+        variants[:1],
+        net,
+        synth_data,
+        n_scenes=2,
+        seeds=[0],
+        posefree_scenes=0,
+        vocab=load_vocabulary(),
+        progress=False,
+        phrasing="train",
+    )
+    assert res_t["phrasing"] == "train"
+    assert res_t["variants"]["full"]["calibrated"]["0"]["share_held_out_words"] == 0.0
+
+
+def test_held_out_word_detection():
+    from perception.training.eval import uses_held_out_words
+
+    held = load_vocabulary().held_out_words()
+    assert "crimson" in held and "cup" in held
+    assert uses_held_out_words("the crimson mug", held)
+    assert uses_held_out_words("pick the cup, please", held)
+    assert not uses_held_out_words("the red mug left of the bowl", held)
+    assert not uses_held_out_words("the cupboard", held)  # whole words only
 
 
 def test_localizer_helper_builds_the_pixel_inputs_the_decoder_was_trained_with():

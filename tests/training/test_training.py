@@ -267,3 +267,81 @@ def test_presence_calibration_picks_a_rule_on_training_samples(setup):
     assert cal["rule"] in RULES and 0.0 <= cal["threshold"] <= 1.0
     assert set(cal["rules"]) == set(RULES)
     assert 0.0 <= cal["heldout_balanced_acc"] <= 1.0
+
+
+def test_multi_phrase_pretraining_with_dense_aux_labels(synth_data, tmp_path):
+    """k phrases per view share one image pass; the aux head's labels are each pixel's true
+    class / colour; both losses train."""
+    from perception.training.pretrain import PretrainTask, ViewStore
+
+    store = ViewStore.load(synth_data)
+    torch.manual_seed(0)
+    cfg = SimBackboneConfig(
+        widths=(8, 8, 16, 16),
+        d_model=32,
+        d_pix=16,
+        aux_classes=len(VOCAB.classes),
+        aux_colors=len(VOCAB.colors),
+    )
+    net = SimBackboneNet(cfg)
+    text = TextCache(encoder=StubEncoder())
+    task = PretrainTask(
+        net, store, text, VOCAB, batch_size=3, seed=0, phrases_per_image=2, aux_weight=0.5
+    )
+    b = task.batch(0, 0, 1)
+    assert b["images"].shape[0] == 3 and b["target"].shape[0] == 6 and b["text"].shape[0] == 6
+    lab = b["labels"]
+    assert lab.shape == (3, 2, *b["images"].shape[-2:])
+    # the label maps agree with the instance masks (no flip/crop in this check)
+    task.augment = False
+    b = task.batch(1, 0, 1)
+    img = (b["images"][0].permute(1, 2, 0) * 255).round().byte().numpy()
+    s, v = next(
+        (s, v)
+        for s in range(store.rgb.shape[0])
+        for v in range(store.rgb.shape[1])
+        if np.array_equal(store.rgb[s, v], img)
+    )
+    inst = store.mask[s, v]
+    objs = store.objects[s]
+    for k in np.unique(inst[inst > 0]):
+        sel = inst == k
+        assert (b["labels"][0, 0].numpy()[sel] == VOCAB.classes.index(objs.cls[k - 1]) + 1).all()
+        assert (b["labels"][0, 1].numpy()[sel] == VOCAB.colors.index(objs.color[k - 1]) + 1).all()
+    assert (b["labels"][0].numpy()[:, inst == 0] == 0).all()
+    # phrase j of image i equals a single-phrase pass of image i
+    out = net.eval()(b["images"], b["text"], 2)
+    one = net(b["images"][1:2], b["text"][3:4])
+    assert torch.allclose(out.mask_logits[3], one.mask_logits[0], atol=1e-5)
+    assert out.aux_logits.shape[:2] == (3, len(VOCAB.classes) + len(VOCAB.colors) + 2)
+    net.train()
+    fixed = task.batch(7, 0, 1)
+    before_total, before = task.loss(net, fixed)
+    train(
+        task,
+        TrainConfig(steps=10, lr=3e-3, warmup_steps=1, ckpt_every=10, log_every=10),
+        tmp_path,
+        show_progress=False,
+    )
+    after_total, after = task.loss(net, fixed)
+    assert after["aux"] < before["aux"] and after_total.item() < before_total.item()
+    with pytest.raises(ValueError, match="phrase"):
+        net(b["images"], b["text"][:5], 2)
+
+
+def test_backbone_presence_rules_need_backbone_outputs():
+    from perception.training.calibrate import presence_value
+
+    pres, scores = torch.tensor([-5.0, -4.0]), torch.full((2, 3), -3.0)
+    mask = torch.full((2, 4, 4), -6.0)
+    mask[1, 2, 2] = 2.0
+    assert presence_value("mask_max", pres, scores, None, mask) == pytest.approx(
+        float(torch.sigmoid(torch.tensor(2.0)))
+    )
+    assert presence_value("backbone_max", pres, scores, torch.tensor([0.0, 1.0]), mask) == (
+        pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
+    )
+    with pytest.raises(ValueError, match="backbone"):
+        presence_value("mask_max", pres, scores)
+    with pytest.raises(ValueError, match="rule"):
+        presence_value("vibes", pres, scores)

@@ -11,10 +11,10 @@ threads: 1
 ship: null
 decoder:
   config: sim
-  overrides: {pix_dim: 59}  # 32 backbone + 27 positional channels (pixel_features.py)
+  overrides: {pix_dim: 60}  # as sim.yaml: backbone + mask prior + positional channels
   n_views: 4
   batch_size: 4
   frame_aug: 0.5
-  val_every: 300
-  train: {steps: 600, lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 50, ckpt_every: 100,
+  val_every: 1000
+  train: {steps: 1000, lr: 3.0e-4, weight_decay: 0.01, warmup_steps: 100, ckpt_every: 250,
           log_every: 25}

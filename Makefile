@@ -39,8 +39,8 @@ test: $(STAMP)
 
 # The embedded perception model (issue 5): data, then every training stage (resumable).
 train: $(STAMP)
-	$(BIN)/triangulang datagen --scenes 2400 --views 8 --seed 0 --out data/train
-	$(BIN)/triangulang datagen --scenes 300 --views 8 --seed 1000000 --out data/val
+	$(BIN)/triangulang datagen --scenes 2400 --views 8 --seed 0 --out data/train --workers 2
+	$(BIN)/triangulang datagen --scenes 300 --views 8 --seed 1000000 --out data/val --workers 2
 	$(BIN)/triangulang train --config perception/training/configs/sim.yaml --resume
 
 lint: $(STAMP)

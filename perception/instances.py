@@ -24,7 +24,9 @@ class InstanceConfig:
     touch_m / touch_fraction: masks from different views are also one object when at least
     this fraction of one's 3D points lie within touch_m of the other's (a large object's
     visible skins differ by more than merge_radius_m from view to view, but share its top and
-    edges; distinct objects stand >= 2 cm apart)."""
+    edges; distinct objects stand >= 2 cm apart); min_relative_score: instances whose consensus
+    score is below this fraction of the best one's are dropped before selection (a qualifier
+    must not pick a detection that only one view makes)."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -33,9 +35,10 @@ class InstanceConfig:
     duplicate_iou: float = 0.5
     touch_m: float = 0.01
     touch_fraction: float = 0.1
+    min_relative_score: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("score_threshold", "mask_threshold", "duplicate_iou"):
+        for name in ("score_threshold", "mask_threshold", "duplicate_iou", "min_relative_score"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
         if self.merge_radius_m <= 0 or self.min_pixels < 1:
@@ -140,7 +143,9 @@ def build_instances(
                 center_m=est.center_m,
                 skin_mean_m=est.skin_mean_m,
                 extent_m=est.extent_m,
-                score=max(m.score for m in g),
+                # multi-view consensus: an object seen confidently in every view outranks a
+                # one-view false positive (0 for views without a member)
+                score=float(sum(m.score for m in g) / N),
                 members=tuple((m.view, m.query) for m in g),
                 n_pixels=int(sum(m.mask.sum() for m in g)),
                 view_centroids_m=tuple(view_c),
@@ -148,6 +153,8 @@ def build_instances(
             )
         )
     out.sort(key=lambda i: -i.score)
+    if out:
+        out = [i for i in out if i.score >= config.min_relative_score * out[0].score]
     return out
 
 

@@ -24,20 +24,25 @@ from perception.spatial.selection import Candidates, SpatialConvention, select
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
 DEFAULT_BACKBONE_CKPT = CHECKPOINT_DIR / "sim_backbone.pt"
 DEFAULT_DECODER_CKPT = CHECKPOINT_DIR / "gasa_decoder.pt"
+# The shipped default runs the trained backbone with geometric instance splitting and
+# selection, no decoder: on held-out scenes it measured better than the trained GASA decoder
+# (perception/checkpoints/eval_*.md, issue-6 benchmark). decoder="gasa" runs the paper's model.
+DEFAULT_DECODER = "none"
 
 
 @dataclass(frozen=True)
 class LocalizerConfig:
     """backbone / geometry: registry names; *_checkpoint: local paths (None = shipped default
     if present, else random init); decoder: 'gasa' or 'none' (backbone alone, the "SAM3 alone"
-    row); presence_threshold: below it the object is absent (None: the rule and threshold
-    calibrated into the decoder checkpoint, else 0.5 on the presence head);
+    row; the shipped default, see DEFAULT_DECODER); presence_threshold: below it the object is
+    absent (None: the rule and threshold calibrated into the decoder, or without one the
+    backbone, checkpoint, else 0.5 on the presence head);
     ambiguity_margin: a runner-up instance within this score of the best makes a plain query
     ambiguous."""
 
     backbone: str = "sim"
     backbone_checkpoint: str | None = None
-    decoder: str = "gasa"
+    decoder: str = DEFAULT_DECODER
     decoder_checkpoint: str | None = None
     decoder_config: str = "sim"
     geometry: str = "calibrated"
@@ -174,7 +179,7 @@ class Localizer:
         with torch.inference_mode():
             if self.decoder is None:  # backbone alone: one semantic mask per view
                 logits = out.mask_logits[:, None]  # (N, 1, h, w)
-                presence = float(torch.sigmoid(out.presence_logit.float().amax()))
+                presence = self._backbone_presence(out)
                 scores = None
             else:
                 dec = self.decoder(
@@ -224,11 +229,22 @@ class Localizer:
         bb_mask = backbone_out.mask_logits
         return presence_value(rule, presence_logit, scores, bb_presence, bb_mask)
 
+    def _backbone_presence(self, out) -> float:
+        """Without a decoder: the backbone's calibrated rule (shipped in its checkpoint), else
+        its presence head (max over views)."""
+        rule = getattr(self.backbone, "presence_rule", None)
+        if rule is None:
+            return float(out.presence_logit.float().amax().sigmoid())
+        from perception.training.calibrate import presence_value
+
+        return presence_value(rule, out.presence_logit, None, out.presence_logit, out.mask_logits)
+
     @property
     def presence_threshold(self) -> float:
         if self.config.presence_threshold is not None:
             return self.config.presence_threshold
-        return float(getattr(self.decoder, "presence_threshold", 0.5))
+        owner = self.decoder if self.decoder is not None else self.backbone
+        return float(getattr(owner, "presence_threshold", 0.5))
 
     def _pixel_inputs(self, state: _CaptureState, out):
         """The decoder's pixel embeddings: the backbone's, plus (when the decoder was trained

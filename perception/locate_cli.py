@@ -23,7 +23,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backbone", default="sim", help="sim | sam3")
     p.add_argument("--backbone-checkpoint", default=None, help="local weights (default: shipped)")
     p.add_argument("--decoder-checkpoint", default=None, help="local weights (default: shipped)")
-    p.add_argument("--no-decoder", action="store_true", help="backbone alone (ablation)")
+    p.add_argument(
+        "--decoder",
+        choices=["default", "gasa", "none"],
+        default="default",
+        help="default: the shipped default pipeline (LocalizerConfig); gasa: the GASA decoder; "
+        "none: the backbone alone",
+    )
 
 
 def overlay_image(capture, result) -> np.ndarray:
@@ -56,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = LocalizerConfig(
             backbone=args.backbone,
             backbone_checkpoint=args.backbone_checkpoint,
-            decoder="none" if args.no_decoder else "gasa",
+            decoder=LocalizerConfig().decoder if args.decoder == "default" else args.decoder,
             decoder_checkpoint=args.decoder_checkpoint,
             geometry=args.geometry,
         )

@@ -17,7 +17,8 @@ class Instance:
     """One 3D object candidate merged from (view, query) masks.
 
     center_m: (3,) fused centre (near-surface corrected) [m]; skin_mean_m: (3,) mean of the
-    visible points; extent_m: (3,) robust extent [m]; score: max member confidence in [0, 1];
+    visible points; extent_m: (3,) robust extent [m]; score: multi-view consensus in [0, 1]
+    (mean over the capture's views of the member confidence, 0 where no member);
     members: (view index, query index) pairs; n_pixels: mask pixels over all member views;
     view_centroids_m: per view, the paper's mask-weighted centroid or None where unseen.
     """

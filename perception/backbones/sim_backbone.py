@@ -178,10 +178,13 @@ def count_parameters(module: nn.Module) -> int:
 
 class SimBackbone(SemanticBackbone):
     """SemanticBackbone over SimBackboneNet + frozen MiniLM. checkpoint: a state_dict file
-    (``{"config": {...}, "state_dict": {...}}`` as written by ``save_checkpoint``) or None for
-    random init (the architecture, to be trained)."""
+    (``{"config": {...}, "state_dict": {...}}`` as written by ``save_checkpoint``, optionally
+    with the shipped ``presence_rule`` / ``presence_threshold``) or None for random init (the
+    architecture, to be trained)."""
 
     name = "sim"
+    presence_rule: str | None = None
+    presence_threshold: float = 0.5
 
     def __init__(
         self,
@@ -198,6 +201,10 @@ class SimBackbone(SemanticBackbone):
             )
             self.net = SimBackboneNet(cfg)
             self.net.load_state_dict(blob["state_dict"])
+            # calibrated on training scenes at ship time: how to read "present" from this
+            # backbone alone (perception.training.calibrate.BACKBONE_RULES)
+            self.presence_rule = blob.get("presence_rule")
+            self.presence_threshold = float(blob.get("presence_threshold", 0.5))
         else:
             with torch.random.fork_rng(devices=[]):  # seeded init, global RNG untouched
                 torch.manual_seed(seed)

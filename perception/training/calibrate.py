@@ -5,8 +5,8 @@ Rules (per query over N views, Q queries): presence_mean / presence_max = mean /
 of sigmoid(presence logit); score_max = max over views and queries of sigmoid(score) (the
 paper's "derived from the highest-confidence mask score"); score_consensus = mean over views of
 the best query's sigmoid(score); backbone_max = max over views of the frozen backbone's own
-presence head (SAM3 has one too); mask_max = max over views and pixels of the backbone's mask
-probability (an object is there if some pixel is confidently it). For each rule the threshold
+presence head (SAM3 has one too); mask_max = sigmoid(max over views and pixels of the backbone's
+mask logit / 8) (an object is there if some pixel is confidently it). For each rule the threshold
 maximising balanced accuracy (present found, absent rejected) on half the samples is kept and
 the rule is scored on the other half. Samples use the rig views (0-3), the deployment views. The
 best rule goes into the decoder checkpoint (``presence_rule``, ``presence_threshold``).
@@ -19,6 +19,9 @@ import torch
 
 from perception.training.decoder_task import build_inputs, uses_pixel_pos
 from perception.training.queries import sample_query
+
+MASK_LOGIT_SCALE = 0.125
+BACKBONE_RULES = ("backbone_max", "mask_max")  # rules that need no decoder
 
 RULES = (
     "presence_mean",
@@ -43,7 +46,10 @@ def presence_value(
         sig = backbone_presence if rule == "backbone_max" else backbone_mask
         if sig is None:
             raise ValueError(f"presence rule {rule!r} needs the backbone's outputs")
-        return float(torch.as_tensor(sig).float().max().sigmoid())
+        # the max over thousands of pixel logits is far out on the sigmoid (float32 rounds it
+        # to 1.0), so it is read at 1/8 scale where thresholds stay resolvable
+        scale = MASK_LOGIT_SCALE if rule == "mask_max" else 1.0
+        return float((torch.as_tensor(sig).double().max() * scale).sigmoid())
     if rule == "presence_mean":
         return float(presence_logit.sigmoid().mean())
     if rule == "presence_max":

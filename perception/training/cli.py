@@ -171,6 +171,23 @@ def run_calibrate(cfg) -> dict:
     return cal
 
 
+def _backbone_presence(metrics_path: Path) -> dict:
+    """The best calibrated presence rule that reads the backbone alone (for the Localizer without
+    a decoder), from the calibrate stage's results; {} when there are none."""
+    import json
+
+    from perception.training.calibrate import BACKBONE_RULES
+
+    if not metrics_path.exists():
+        return {}
+    rules = json.loads(metrics_path.read_text()).get("presence_calibration", {}).get("rules", {})
+    own = {r: v for r, v in rules.items() if r in BACKBONE_RULES}
+    if not own:
+        return {}
+    best = max(own, key=lambda r: own[r][1])
+    return {"presence_rule": best, "presence_threshold": float(own[best][0])}
+
+
 def run_ship(cfg) -> None:
     """Copy the backbone and a float16 copy of the decoder (the repo budget is 20 MB; the
     loaders cast back to float32) to ``cfg.ship``."""
@@ -179,7 +196,9 @@ def run_ship(cfg) -> None:
     if cfg.ship is None or not _rank0():
         return
     cfg.ship.mkdir(parents=True, exist_ok=True)
-    shutil.copy2((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, cfg.ship / BACKBONE_FILE)
+    bb = torch.load((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, weights_only=True)
+    bb.update(_backbone_presence(cfg.out / "decoder" / "metrics.json"))
+    torch.save(bb, cfg.ship / BACKBONE_FILE)
     blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
     blob["state_dict"] = {
         k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()

@@ -296,7 +296,12 @@ def run(args) -> int:
         if not path:
             raise ValueError(f"--ablation wants NAME=PATH, got {spec!r}")
         variants.append(DecoderVariant(name, load_decoder(path), net, text))
-    variants.append(BackboneVariant(net, text))
+    # a calibrated rule that reads only the backbone applies to the backbone alone as well
+    rule = getattr(variants[0].decoder, "presence_rule", "")
+    if rule in ("backbone_max", "mask_max"):
+        variants.append(BackboneVariant(net, text, rule, variants[0].threshold))
+    else:
+        variants.append(BackboneVariant(net, text))
     res = evaluate(
         variants,
         net,

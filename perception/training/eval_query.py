@@ -126,11 +126,16 @@ class DecoderVariant:
 
 
 class BackboneVariant:
-    name = "backbone alone"
-    threshold = 0.5  # mean over views of its presence head
+    """The backbone with no decoder. Presence: mean over views of its presence head > 0.5, or a
+    calibrated rule that reads the backbone only (``backbone_max`` / ``mask_max``)."""
 
-    def __init__(self, net, text_cache):
+    name = "backbone alone"
+
+    def __init__(self, net, text_cache, rule: str = "mean", threshold: float = 0.5):
+        if rule not in ("mean", "backbone_max", "mask_max"):
+            raise ValueError(f"backbone-alone presence rule {rule!r}")
         self.net, self.text = net, text_cache
+        self.rule, self.threshold = rule, float(threshold)
 
     @torch.no_grad()
     def predict(self, ctx: SceneContext, phrase: str, qualifier: int, geo: dict):
@@ -144,7 +149,13 @@ class BackboneVariant:
         for n, cs in enumerate(comps):
             for m, c in enumerate(cs):
                 probs[n, m], conf[n, m] = c, pres[n] * float(c[c > 0.5].mean())
-        return probs, conf, float(pres.mean()), None
+        if self.rule == "mean":
+            presence = float(pres.mean())
+        else:
+            presence = presence_value(
+                self.rule, o.presence_logit, conf, o.presence_logit, o.mask_logits
+            )
+        return probs, conf, presence, None
 
 
 def _instances(variant, ctx, phrase, qual, geo):

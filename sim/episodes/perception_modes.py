@@ -2,9 +2,11 @@
 
 Every mode answers ``locate(obs, phrase) -> Perceived`` with the target in the robot base frame.
 
-- ``trianguLang``: the shipped Localizer (``perception/checkpoints/decoder.pt`` +
-  ``sim_backbone.pt``). Missing checkpoints run with random weights (``weights: random`` in the
-  record, and a warning): plumbing only.
+- ``trianguLang``: the shipped default Localizer (``LocalizerConfig()``: the trained backbone
+  with geometric instance splitting and spatial selection; see perception/localizer.py for why
+  the default has no decoder). Missing checkpoints run with random weights (``weights: random``
+  in the record, and a warning): plumbing only.
+- ``gasa``: the same with the shipped GASA decoder (``gasa_decoder.pt``), the paper's model.
 - ``oracle``: perfect perception from the simulator's truth (``sim.episodes.grounding``): the
   true centre, extent and masks of the object the command names. Isolates manipulation.
 - ``gt_masks`` (diagnostic): the oracle's object and true masks, but centroid, extent and points
@@ -12,7 +14,7 @@ Every mode answers ``locate(obs, phrase) -> Perceived`` with the target in the r
   real geometry.
 - ablations (issue 5), each needs its checkpoint ``decoder_<name>.pt`` in the checkpoint folder:
   ``no_gasa``, ``no_pe``, ``neither``, ``rbf``, ``cross_view``; ``backbone_alone`` runs the
-  backbone with no decoder (needs ``sim_backbone.pt``).
+  backbone with no decoder (needs ``sim_backbone.pt``; today the same pipeline as the default).
 
 Geometry (``calibrated`` / ``posefree``): pose-free results are expressed in the base frame
 through the known calibration of view 0 (``PoseFreeConfig(use_view0_pose=True)``), so the spatial
@@ -31,7 +33,7 @@ import numpy as np
 
 GEOMETRIES = ("calibrated", "posefree")
 ABLATIONS = ("no_gasa", "no_pe", "neither", "rbf", "cross_view")
-MODES = ("trianguLang", "oracle", "gt_masks", *ABLATIONS, "backbone_alone")
+MODES = ("trianguLang", "oracle", "gt_masks", "gasa", *ABLATIONS, "backbone_alone")
 TABLE_POINT_Z_M = 0.004  # scene points below this height [m] are the table top
 OBSTACLE_RADIUS_M = 0.25  # scene points this close (plan view) to the target may block a finger
 
@@ -376,7 +378,7 @@ def checkpoint_dir(path: str | None = None) -> Path:
 
 
 def _decoder_file(ck: Path, name: str) -> Path | None:
-    names = ("decoder.pt", "gasa_decoder.pt") if name == "trianguLang" else (f"decoder_{name}.pt",)
+    names = ("decoder.pt", "gasa_decoder.pt") if name == "gasa" else (f"decoder_{name}.pt",)
     return next((ck / n for n in names if (ck / n).is_file()), None)
 
 
@@ -384,7 +386,7 @@ def available_modes(path: str | None = None) -> list[str]:
     """Modes that can run now with the checkpoints in ``path`` (trianguLang always runs)."""
     ck = checkpoint_dir(path)
     out = ["trianguLang", "oracle", "gt_masks"]
-    out += [a for a in ABLATIONS if _decoder_file(ck, a) is not None]
+    out += [a for a in ("gasa", *ABLATIONS) if _decoder_file(ck, a) is not None]
     if (ck / "sim_backbone.pt").is_file():
         out.append("backbone_alone")
     return out
@@ -401,30 +403,33 @@ def build_mode(spec: ModeSpec):
 
     ck = checkpoint_dir(spec.checkpoint_dir)
     bb = ck / "sim_backbone.pt"
-    dec_file = _decoder_file(ck, spec.name) if spec.name != "backbone_alone" else None
+    if spec.name == "trianguLang":
+        decoder = LocalizerConfig().decoder
+    else:
+        decoder = "none" if spec.name == "backbone_alone" else "gasa"
+    lookup = "gasa" if spec.name == "trianguLang" else spec.name
+    dec_file = _decoder_file(ck, lookup) if decoder == "gasa" else None
     missing = []
     if spec.name != "trianguLang":
         if not bb.is_file():
             missing.append(str(bb))
-        if spec.name != "backbone_alone" and dec_file is None:
-            missing.append(str(ck / f"decoder_{spec.name}.pt"))
+        if decoder == "gasa" and dec_file is None:
+            want = "gasa_decoder.pt" if spec.name == "gasa" else f"decoder_{spec.name}.pt"
+            missing.append(str(ck / want))
     if missing:
         raise PerceptionModeError(
             f"perception mode {spec.name!r} needs {', '.join(missing)} (missing); "
             f"available modes: {available_modes(spec.checkpoint_dir)}"
         )
     weights = (
-        "trained"
-        if bb.is_file() and (dec_file is not None or spec.name == "backbone_alone")
-        else "random"
+        "trained" if bb.is_file() and (dec_file is not None or decoder == "none") else "random"
     )
     if weights == "random":
         print(
             f"warning: perception mode {spec.name!r}: no trained checkpoints in {ck} "
-            "(sim_backbone.pt, decoder.pt): RANDOM weights, results are plumbing only",
+            "(sim_backbone.pt, gasa_decoder.pt): RANDOM weights, results are plumbing only",
             file=sys.stderr,
         )
-    decoder = "none" if spec.name == "backbone_alone" else "gasa"
     cfg = LocalizerConfig(
         backbone_checkpoint=str(bb) if bb.is_file() else None,
         decoder=decoder,

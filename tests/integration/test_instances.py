@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from perception.centroid import TABLE_PLANE
 from perception.instances import InstanceConfig, build_instances
@@ -83,3 +84,18 @@ def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
     assert (out[0] > 0.5).sum() == 16 + 36
     assert np.allclose(sorted(scores[0]), [0.7, 0.9])
     assert np.isclose(scores[1, 0], 0.4) and scores[1, 1] == 0.0 and not out[1, 1].any()
+
+
+def test_score_is_multi_view_consensus_and_one_view_detections_are_dropped():
+    rng = np.random.default_rng(2)
+    half = np.array([0.025, 0.025, 0.025])
+    obj = [_box_skin(rng, (0.6, 0.0), half, s, 200) for s in (-1, 1, -1, 1)]
+    ghost = _box_skin(rng, (0.5, 0.3), half, -1, 200)  # a false positive in view 2 only
+    probs, scores, points, valid = _views([[obj[0]], [obj[1]], [obj[2], ghost], [obj[3]]])
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, InstanceConfig())
+    assert len(inst) == 1 and inst[0].views == (0, 1, 2, 3)
+    assert inst[0].score == pytest.approx(0.9)  # mean over the 4 views
+    kept = build_instances(
+        probs, scores, points, valid, TABLE_PLANE, InstanceConfig(min_relative_score=0.2)
+    )
+    assert len(kept) == 2 and kept[1].score == pytest.approx(0.9 / 4)

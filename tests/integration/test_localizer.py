@@ -79,6 +79,33 @@ def test_backbone_alone_mode_runs_without_decoder():
     assert r.masks.shape == (2, 64, 64)
 
 
+def test_backbone_alone_reads_presence_by_the_rule_shipped_in_its_checkpoint(tmp_path):
+    import torch
+
+    from perception.backbones import build_backbone
+    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
+    from perception.geometry import build_provider
+    from perception.training.calibrate import presence_value
+
+    torch.manual_seed(0)
+    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
+    blob = torch.load(path, weights_only=True)
+    blob.update(presence_rule="mask_max", presence_threshold=0.62)
+    torch.save(blob, path)
+    bb = build_backbone("sim", checkpoint=str(path))
+    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    assert loc.presence_threshold == pytest.approx(0.62)
+    cap = _capture(2)
+    r = loc.locate(cap, "the blue bowl")
+    out = bb.condition(loc.set_capture(cap).image_feats, bb.encode_text("blue bowl").select(0))
+    want = presence_value("mask_max", out.presence_logit, None, None, out.mask_logits)
+    assert r.presence_prob == pytest.approx(want)
+    if want < 0.62:
+        assert r.status == "not_found" and "presence" in r.message
+    else:
+        assert "presence" not in r.message
+
+
 def test_locate_cli_writes_masks_overlay_and_json(tmp_path):
     import json
 

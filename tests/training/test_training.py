@@ -336,8 +336,10 @@ def test_backbone_presence_rules_need_backbone_outputs():
     mask = torch.full((2, 4, 4), -6.0)
     mask[1, 2, 2] = 2.0
     assert presence_value("mask_max", pres, scores, None, mask) == pytest.approx(
-        float(torch.sigmoid(torch.tensor(2.0)))
+        float(torch.sigmoid(torch.tensor(2.0 / 8)))
     )
+    mask[0, 0, 0] = 40.0  # far beyond float32's sigmoid resolution: still below 1
+    assert presence_value("mask_max", pres, scores, None, mask) < 1.0
     assert presence_value("backbone_max", pres, scores, torch.tensor([0.0, 1.0]), mask) == (
         pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
     )

@@ -16,7 +16,8 @@ the gap; grounding accuracy overall and per kind (selected instance nearest GT o
 commanded one, within 6 cm; absent: rejected); absent rejection and false rejection rates;
 localization error of correctly grounded queries (median, p90, within 1/2/5 cm) for the
 chosen-view centroid, the fused centroid and the decoder's centroid head, with calibrated
-geometry, and with pose-free geometry (PoseFreeProvider, view-0 frame; full model only).
+geometry, and with pose-free geometry (PoseFreeProvider, view-0 frame; the full model and the
+backbone alone).
 """
 
 from __future__ import annotations
@@ -232,8 +233,10 @@ def evaluate(
                         continue
                     for vi, var in enumerate(variants):
                         for gname, geo in ctx.geo.items():
+                            posefree_variant = vi == 0 or isinstance(var, BackboneVariant)
                             if gname != "calibrated" and (
-                                vi or kind not in ("class", "color_class", "absent")
+                                not posefree_variant
+                                or kind not in ("class", "color_class", "absent")
                             ):
                                 continue
                             t0 = time.perf_counter()

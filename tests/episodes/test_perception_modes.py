@@ -21,19 +21,40 @@ def test_unknown_and_missing_modes_list_what_is_available(tmp_path):
         ModeSpec("sam3")
     with pytest.raises(PerceptionModeError, match="geometry"):
         ModeSpec("oracle", "lidar")
-    for mode in ("no_gasa", "rbf", "backbone_alone", "cross_view"):
+    for mode in ("gasa", "no_gasa", "rbf", "backbone_alone", "cross_view"):
         with pytest.raises(PerceptionModeError, match="missing.*available modes"):
             build_mode(ModeSpec(mode, checkpoint_dir=str(tmp_path)))
     assert available_modes(str(tmp_path)) == ["trianguLang", "oracle", "gt_masks"]
     (tmp_path / "sim_backbone.pt").write_bytes(b"")
     (tmp_path / "decoder_rbf.pt").write_bytes(b"")
+    (tmp_path / "gasa_decoder.pt").write_bytes(b"")
     assert available_modes(str(tmp_path)) == [
         "trianguLang",
         "oracle",
         "gt_masks",
+        "gasa",
         "rbf",
         "backbone_alone",
     ]
+
+
+def test_default_mode_follows_the_localizer_default_and_gasa_adds_the_decoder(tmp_path):
+    import torch
+
+    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
+    from perception.localizer import LocalizerConfig
+    from perception.modeling.build import build_decoder
+    from perception.training.decoder_task import save_decoder
+
+    torch.manual_seed(0)
+    save_checkpoint(SimBackboneNet(), tmp_path / "sim_backbone.pt")
+    dec = build_decoder("tiny", pix_dim=32)
+    save_decoder(dec, tmp_path / "gasa_decoder.pt", "tiny", "bb", {})
+    default = build_mode(ModeSpec("trianguLang", checkpoint_dir=str(tmp_path)))
+    gasa = build_mode(ModeSpec("gasa", checkpoint_dir=str(tmp_path)))
+    want_decoder = LocalizerConfig().decoder == "gasa"
+    assert (default.localizer.decoder is not None) == want_decoder
+    assert gasa.localizer.decoder is not None and gasa.localizer.decoder.cfg.pix_dim == 32
 
 
 class _FakeLocalizer:

@@ -120,9 +120,6 @@ class SimBackend(RobotBackend):
         self._grip_act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, rm.GRIPPER_ACTUATOR)
         self._grip_force_max_n = float(m.actuator_forcerange[self._grip_act, 1])
         self._object_names = tuple(o.name for o in world.objects)
-        self._is_table = np.zeros(m.ngeom, bool)
-        self._is_table[np.asarray(world.table_geom_ids, int)] = True
-        self._is_robot = np.asarray(world.robot_geom_mask, bool)
         self._connected = False
         self._protective_stop = False
         self._grip_target_m: float | None = None  # set by a closing command, None after opening
@@ -187,7 +184,7 @@ class SimBackend(RobotBackend):
         self._contact_grace = self._grace_steps
 
     def _start_command(self) -> None:
-        if self._table_contact():
+        if self.world.table_contact():
             self._contact_grace = self._grace_steps
 
     # ---- trace -------------------------------------------------------------------------------
@@ -230,7 +227,7 @@ class SimBackend(RobotBackend):
         w.step(1)
         self._physics_wall_s += time.perf_counter() - t0
         self._steps += 1
-        contact = self._table_contact()
+        contact = self.world.table_contact()
         self._record(command, contact)
         if self._contact_grace > 0:
             self._contact_grace = self._grace_steps if contact else self._contact_grace - 1
@@ -243,19 +240,6 @@ class SimBackend(RobotBackend):
                 f"(TCP at {np.round(p, 4).tolist()} m); arm halted"
             )
 
-    def _table_contact(self) -> bool:
-        """World.table_contact without np.isin: this runs every physics step."""
-        d = self.world.data
-        if d.ncon == 0:
-            return False
-        g = d.contact.geom[: d.ncon]
-        a, b = g[:, 0], g[:, 1]
-        return bool(
-            np.any(
-                (self._is_table[a] & self._is_robot[b]) | (self._is_table[b] & self._is_robot[a])
-            )
-        )
-
     def _check_warnings(self, command: str) -> None:
         n = self._warning_count()
         if n > self._warn_base:
@@ -266,7 +250,7 @@ class SimBackend(RobotBackend):
 
     def _halt(self, command: str) -> None:
         self.world.set_arm_targets(self.world.arm_q())
-        self._record(command, self._table_contact(), force=True)
+        self._record(command, self.world.table_contact(), force=True)
 
     def _stream(self, traj: JointTrajectory, command: str) -> None:
         """Send each sample as the servo target for one step, then settle on the last one."""

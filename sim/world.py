@@ -145,6 +145,8 @@ class World:
         self.table_geom_ids = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "table_top")], int
         )
+        self._table_geom_mask = np.zeros(m.ngeom, bool)
+        self._table_geom_mask[self.table_geom_ids] = True
         cam_id = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, n)  # noqa: E731
         self._cams = {
             c.name: (cam_id(base.cameras[c.name]), c) for c in cfg.cameras if c.name in base.cameras
@@ -296,11 +298,12 @@ class World:
         return np.asarray(self.data.contact.geom[:n]).reshape(n, 2)
 
     def table_contact(self) -> bool:
-        """True when any robot or gripper geom touches the table top (the base mount excluded)."""
+        """True when any robot or gripper geom touches the table top (the base mount excluded).
+        Mask lookups only (no np.isin): the backends call this every physics step."""
         pairs = self._contact_pairs()
         if len(pairs) == 0:
             return False
-        tab = np.isin(pairs, self.table_geom_ids)
+        tab = self._table_geom_mask[pairs]
         rob = self.robot_geom_mask[pairs]
         return bool(np.any((tab[:, 0] & rob[:, 1]) | (tab[:, 1] & rob[:, 0])))
 

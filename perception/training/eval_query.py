@@ -166,28 +166,26 @@ def _instances(variant, ctx, phrase, qual, geo):
     return insts, probs, presence
 
 
+def _candidates(insts) -> Candidates:
+    return Candidates(
+        np.stack([i.centroid_m for i in insts]),
+        sizes=np.array([i.size_px for i in insts]),
+        extents_m=np.stack([i.extent_m for i in insts]),
+        scores=np.array([i.score for i in insts]),
+    )
+
+
 def run_query(variant, ctx: SceneContext, text: str, geo: dict):
     """-> (chosen Instance or None, all query probs (N, M, H, W), presence)."""
     p = parse_query(text)
     insts, probs, presence = _instances(variant, ctx, p.target_phrase, p.qualifier_index, geo)
     if presence < variant.threshold or not insts:
         return None, probs, presence
-    cands = Candidates(
-        np.stack([i.centroid_m for i in insts]),
-        sizes=np.array([i.size_px for i in insts]),
-        extents_m=np.stack([i.extent_m for i in insts]),
-        scores=np.array([i.score for i in insts]),
-    )
     refs = None
     if p.relation is not None:
-        r_insts, _, r_pres = _instances(variant, ctx, p.reference_phrase, 0, geo)
+        r_insts, _, _ = _instances(variant, ctx, p.reference_phrase, 0, geo)
         if not r_insts:
             return None, probs, presence
-        refs = Candidates(
-            np.stack([i.centroid_m for i in r_insts]),
-            sizes=np.array([i.size_px for i in r_insts]),
-            extents_m=np.stack([i.extent_m for i in r_insts]),
-            scores=np.array([i.score for i in r_insts]),
-        )
-    sel = select(p, cands, refs)
+        refs = _candidates(r_insts)
+    sel = select(p, _candidates(insts), refs)
     return (insts[sel.index] if sel.index is not None else None), probs, presence

@@ -71,9 +71,6 @@ class WorldArm(Arm):
         self._force_max_n = float(m.actuator_forcerange[self._grip_act, 1])
         self._stroke_m = float(rm.GRIPPER_STROKE_M)
         self._names = tuple(o.name for o in world.objects)
-        self._is_table = np.zeros(m.ngeom, bool)
-        self._is_table[np.asarray(world.table_geom_ids, int)] = True
-        self._is_robot = np.asarray(world.robot_geom_mask, bool)
         # finger drive: ramp from start to target over ramp_steps physics steps
         self._f_start = self._f_target = world.gripper_opening_m()
         self._f_ramp = self._f_k = 1
@@ -121,7 +118,7 @@ class WorldArm(Arm):
                 self._drive_fingers()
                 w.step(1)
                 self._watch_fingers()
-                contact = self._table_contact()
+                contact = self.world.table_contact()
                 if contact and not self._in_contact:
                     p = w.T_world_tcp()[:3, 3]
                     self._fault = (f"robot touched the table at t={w.time_s:.3f} s (TCP at "
@@ -137,16 +134,6 @@ class WorldArm(Arm):
         with self.lock:
             fault, self._fault = self._fault, None
         return fault
-
-    def _table_contact(self) -> bool:
-        """World.table_contact without np.isin (it runs every physics step)."""
-        d = self.world.data
-        if d.ncon == 0:
-            return False
-        g = d.contact.geom[: d.ncon]
-        a, b = g[:, 0], g[:, 1]
-        hit = (self._is_table[a] & self._is_robot[b]) | (self._is_table[b] & self._is_robot[a])
-        return bool(hit.any())
 
     # ----- fingers (lock held by the caller) -----
     def _drive_fingers(self) -> None:

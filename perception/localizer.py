@@ -7,6 +7,7 @@ text-independent is cached per capture, so a second query costs only conditionin
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
 from dataclasses import dataclass, field
@@ -274,8 +275,9 @@ class Localizer:
 
     # ---- public -------------------------------------------------------------------------
 
-    def locate(self, capture: Capture, text: str) -> LocateResult:
-        """Ground ``text`` (an object phrase, verb already stripped) in ``capture``."""
+    def locate(self, capture: Capture, text: str, keep_proposals: bool = False) -> LocateResult:
+        """Ground ``text`` (an object phrase, verb already stripped) in ``capture``.
+        keep_proposals: also return every target proposal's probability map (evaluation)."""
         from perception.spatial.parser import parse_query
 
         t_start = time.perf_counter()
@@ -295,7 +297,8 @@ class Localizer:
         decision = self._decide(parsed, targets, refs, presence)
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
-        return self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
+        res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
+        return dataclasses.replace(res, proposal_probs=probs) if keep_proposals else res
 
     def _decide(self, parsed, targets, refs, presence) -> _Decision:
         thr = self.presence_threshold

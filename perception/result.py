@@ -55,7 +55,8 @@ class LocateResult:
     centroid_view_m: the paper's estimate (chosen-view mask-weighted unprojection);
     per_view_centroids_m: every view's estimate (None where the object is unseen);
     chosen_view: the most confident view; presence_prob: the decoder's object-present
-    probability; timings_s: per-stage wall time [s].
+    probability; timings_s: per-stage wall time [s]; proposal_probs: (N, Q, H, W) every target
+    proposal's probability map (candidates' members index it), only when asked for.
     """
 
     text: str
@@ -79,6 +80,7 @@ class LocateResult:
     selection_reason: str = ""
     view_names: tuple[str, ...] = ()
     timings_s: dict = field(default_factory=dict)
+    proposal_probs: np.ndarray | None = None
 
     @property
     def found(self) -> bool:

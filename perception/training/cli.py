@@ -144,9 +144,9 @@ def run_calibrate(cfg) -> dict:
 
     import torch
 
+    from perception.localizer import load_decoder
     from perception.training.cache import FeatureCache, load_backbone_net
     from perception.training.calibrate import calibrate_presence
-    from perception.training.decoder_task import load_decoder
     from perception.training.textcache import TextCache
     from perception.training.vocab import load_vocabulary
 
@@ -158,7 +158,7 @@ def run_calibrate(cfg) -> dict:
     text = TextCache.load_or_build(base / "text_cache.pt", vocab)
     net = load_backbone_net(base / "pretrain" / BACKBONE_FILE)
     cal = calibrate_presence(
-        load_decoder(path), net, FeatureCache(base / "cache" / "train"), text, vocab
+        load_decoder(str(path)), net, FeatureCache(base / "cache" / "train"), text, vocab
     )
     blob = torch.load(path, map_location="cpu", weights_only=True)
     blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])

@@ -199,19 +199,6 @@ def save_decoder(decoder, path: Path, config_name: str, backbone: str, extra: di
     return path
 
 
-def load_decoder(path: str | Path):
-    from perception.modeling.config import DecoderConfig
-    from perception.modeling.decoder import GASADecoder
-
-    blob = torch.load(Path(path), map_location="cpu", weights_only=True)
-    dec = GASADecoder(DecoderConfig(**blob["config"]))
-    dec.load_state_dict(blob["state_dict"])
-    # presence rule chosen on training samples by the calibrate stage (calibrate.py)
-    dec.presence_rule = blob.get("presence_rule", "presence_mean")
-    dec.presence_threshold = float(blob.get("presence_threshold", 0.5))
-    return dec.eval()
-
-
 def train_decoder(cfg, resume: bool, progress: bool) -> Path:
     from perception.modeling.build import build_decoder
     from perception.training.loop import train

@@ -2,45 +2,35 @@
 
 For each val scene (the 4 rig views, default resolution) and each query-sampling seed, one query
 of every kind (class, color_class, qualifier, relation, absent; val vocabulary: held-out
-synonyms, colour-class combinations and reworded spatial phrases) runs through every variant:
-backbone conditioning on the parsed target phrase, decoder, 3D-merged candidates
-(candidates.py), presence gate (mean over views of the presence probability < 0.5 = "not
-found"; the per-view target is "visible in this view", so the max would over-report),
-spatial selection (perception.spatial, robot convention; relations run the reference phrase as
-a second query). Variants: the shipped decoder ("full") and every ablation decoder given, plus
-"backbone alone" (its single mask per view split into connected components, no decoder).
+synonyms, colour-class combinations and reworded spatial phrases) runs through every variant's
+``Localizer.locate`` (eval_query.py), the code episodes run: text conditioning, decoder (or the
+backbone's mask split into connected components), 3D instances, presence gates of target and
+reference, ambiguity check and spatial selection (robot convention). Variants: "backbone
+alone" (the shipped default), the shipped decoder ("full") and every ablation decoder given.
 
 Metrics (mean and std over seeds): mIoU / mAcc of the commanded instance (per view where it is
-visible, image resolution; mAcc = per-class mean recall), oracle mIoU (best query per view) and
-the gap; grounding accuracy overall and per kind (selected instance nearest GT object is the
-commanded one, within 6 cm; absent: rejected); absent rejection and false rejection rates;
-localization error of correctly grounded queries (median, p90, within 1/2/5 cm) for the
-chosen-view centroid, the fused centroid and the decoder's centroid head, with calibrated
-geometry, and with pose-free geometry (PoseFreeProvider, view-0 frame; the full model and the
-backbone alone).
+visible, image resolution; mAcc = per-class mean recall; 0 where nothing was found), oracle
+mIoU (best proposal per view) and the gap; grounding accuracy overall and per kind (status
+"found" and the fused centre's nearest GT object is the commanded one, within 6 cm; absent:
+"not found"); absent rejection and false rejection ("not found" for a present target) rates,
+and the rate of "ambiguous" answers; localization error of correctly grounded queries (median,
+p90, within 1/2/5 cm) for the chosen-view centroid and the fused centroid, with calibrated
+geometry, and with pose-free geometry (PoseFreeProvider, no poses given, view-0 frame; the
+backbone alone and the full model, on class, colour + class and absent queries).
 """
 
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from perception.training.eval_query import (
-    MEMBER_RULE,
-    RIG_VIEWS,
-    BackboneVariant,
-    DecoderVariant,
-    SceneContext,
-    run_query,
-)
-from perception.training.matching import to_frame
+from perception.training.eval_query import RIG_VIEWS, Evaluator, SceneContext, Variant
 from perception.training.queries import KINDS, sample_query
 
-__all__ = ["BackboneVariant", "DecoderVariant", "evaluate", "run_query", "summarize"]
+__all__ = ["Evaluator", "Variant", "evaluate", "score_query", "summarize"]
 
 GROUND_RADIUS_M = 0.06
 
@@ -80,18 +70,10 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
-        "--min-score", type=float, default=0.3, help="candidate member: confidence >= this ..."
-    )
-    parser.add_argument(
-        "--rel-score",
+        "--min-score",
         type=float,
-        default=0.0,
-        help="... and >= this x the best confidence in that view",
-    )
-    parser.add_argument(
-        "--text-cache",
-        default=None,
-        help="a train run's text_cache.pt to reuse (else MiniLM encodes ~1.4k phrases)",
+        default=0.3,
+        help="instance member: confidence >= this (InstanceConfig.score_threshold)",
     )
 
 
@@ -106,47 +88,42 @@ def uses_held_out_words(text: str, held_out_words) -> bool:
     return bool(words & set(held_out_words))
 
 
-def score_query(ctx, q, chosen, probs, geo_name, geo, held_out_words=()) -> dict:
-    """One query's record (see module docstring)."""
+def score_query(ctx, q, res, geo_name, held_out_words=()) -> dict:
+    """One query's record from the Localizer's answer ``res`` (see module docstring)."""
+    from perception.result import AMBIGUOUS, FOUND
+
+    found = res.status == FOUND
     rec = {
         "kind": q.kind,
         "present": q.present,
-        "found": chosen is not None,
+        "found": found,
+        "ambiguous": res.status == AMBIGUOUS,
         "held_out": uses_held_out_words(q.text, held_out_words),
     }
     objs = ctx.scene.objects
     if not q.present:
-        rec["ground_ok"] = chosen is None
+        rec["ground_ok"] = not found and not rec["ambiguous"]
         return rec
     gt = ctx.gt_masks == q.primary + 1  # (N, H, W)
     vis = gt.reshape(gt.shape[0], -1).sum(1) > 0
+    props = res.proposal_probs
     ious, oracle, recall = [], [], []
     for n in np.flatnonzero(vis):
-        pred = (
-            (chosen.members[n][0] > 0.5)
-            if chosen is not None and n in chosen.members
-            else (np.zeros_like(gt[n]))
-        )
+        pred = res.masks[n] if found else np.zeros_like(gt[n])
         ious.append(_iou(pred, gt[n]))
         recall.append(float(np.logical_and(pred, gt[n]).sum() / gt[n].sum()))
-        oracle.append(max(_iou(probs[n, m] > 0.5, gt[n]) for m in range(probs.shape[1])))
+        oracle.append(max(_iou(props[n, m] > 0.5, gt[n]) for m in range(props.shape[1])))
     rec.update(iou=ious, oracle=oracle, recall=recall, cls=objs.cls[q.primary])
-    centres = (
-        to_frame(np.linalg.inv(geo["T_frame_world"]), objs.center_m)
-        if geo_name != "calibrated"
-        else objs.center_m
-    )
+    centres = ctx.centres_m[geo_name]
     ok = False
-    if chosen is not None:
-        d = np.linalg.norm(centres - chosen.centroid_m, axis=1)
+    if found:
+        d = np.linalg.norm(centres - res.centroid_m, axis=1)
         ok = int(np.argmin(d)) == q.primary and d[q.primary] < GROUND_RADIUS_M
         if ok:
             c = centres[q.primary]
-            rec["err_fused"] = float(np.linalg.norm(chosen.centroid_m - c))
-            if chosen.view_centroid_m is not None:
-                rec["err_view"] = float(np.linalg.norm(chosen.view_centroid_m - c))
-            if chosen.head_centroid_m is not None:
-                rec["err_head"] = float(np.linalg.norm(chosen.head_centroid_m - c))
+            rec["err_fused"] = float(np.linalg.norm(res.centroid_m - c))
+            if res.centroid_view_m is not None:
+                rec["err_view"] = float(np.linalg.norm(res.centroid_view_m - c))
     rec["ground_ok"] = ok
     return rec
 
@@ -167,7 +144,8 @@ def summarize(records: list[dict]) -> dict:
         "macc": _mean([np.mean(v) for v in by_cls.values() if v]),
         "grounding": _mean([r["ground_ok"] for r in records]),
         "absent_rejected": _mean([not r["found"] for r in absent]),
-        "false_rejection": _mean([not r["found"] for r in pres]),
+        "false_rejection": _mean([not r["found"] and not r["ambiguous"] for r in pres]),
+        "ambiguous": _mean([r["ambiguous"] for r in records]),
     }
     m["oracle_gap"] = m["oracle_miou"] - m["miou"]
     for k in KINDS:
@@ -177,7 +155,7 @@ def summarize(records: list[dict]) -> dict:
         m[f"share_{tag}"] = len(sub) / max(1, len(records))
         m[f"grounding_{tag}"] = _mean([r["ground_ok"] for r in sub])
         m[f"miou_{tag}"] = _mean([x for r in sub if r["present"] for x in r["iou"]])
-    for src in ("view", "fused", "head"):
+    for src in ("view", "fused"):
         e = np.array([r[f"err_{src}"] for r in pres if f"err_{src}" in r])
         if len(e):
             m[f"loc_{src}_median_cm"] = float(np.median(e) * 100)
@@ -187,14 +165,19 @@ def summarize(records: list[dict]) -> dict:
     return m
 
 
+def _std(x) -> float:
+    x = np.array([float(v) for v in x])
+    x = x[np.isfinite(x)]
+    return float(np.std(x)) if len(x) else float("nan")
+
+
 def _mean(x) -> float:
     x = [float(v) for v in x]
     return float(np.mean(x)) if x else float("nan")
 
 
 def evaluate(
-    variants,
-    net,
+    evaluator,
     data_root,
     n_scenes,
     seeds,
@@ -203,10 +186,11 @@ def evaluate(
     progress=True,
     phrasing: str = "val",
 ) -> dict:
-    """phrasing: "val" (the held-out vocabulary and phrasings: the issue's protocol) or
-    "train" (training words on the held-out scenes)."""
+    """evaluator: an eval_query.Evaluator. phrasing: "val" (the held-out vocabulary and
+    phrasings: the issue's protocol) or "train" (training words on the held-out scenes)."""
     from tqdm import tqdm
 
+    from perception.geometry.base import GeometryError
     from perception.training.data import ShardStore
 
     store = ShardStore(data_root)
@@ -219,11 +203,10 @@ def evaluate(
         for scene in store.scenes(k):
             if i >= n_scenes:
                 break
-            ctx = SceneContext(net, scene, posefree=i < posefree_scenes)
-            if i < posefree_scenes:
+            ctx = SceneContext(scene, posefree=i < posefree_scenes)
+            geos = list(ctx.captures)
+            if "posefree" in geos:
                 pf_tried += 1
-                if ctx.posefree_error:
-                    pf_errors.append(ctx.posefree_error[:120])
             objs = scene.objects_in(RIG_VIEWS)
             for seed in seeds:
                 for ki, kind in enumerate(KINDS):
@@ -231,20 +214,22 @@ def evaluate(
                     q = sample_query(objs, vocab, phrasing, rng, kind=kind)
                     if q is None:
                         continue
-                    for vi, var in enumerate(variants):
-                        for gname, geo in ctx.geo.items():
-                            posefree_variant = vi == 0 or isinstance(var, BackboneVariant)
+                    for vi, var in enumerate(evaluator.variants):
+                        for gname in geos:
                             if gname != "calibrated" and (
-                                not posefree_variant
-                                or kind not in ("class", "color_class", "absent")
+                                not var.posefree or kind not in ("class", "color_class", "absent")
                             ):
                                 continue
-                            t0 = time.perf_counter()
-                            chosen, probs, _ = run_query(var, ctx, q.text, geo)
+                            try:
+                                res = evaluator.run(var, ctx, gname, q.text)
+                            except GeometryError as e:  # views do not overlap enough
+                                pf_errors.append(f"{type(e).__name__}: {e}"[:120])
+                                geos.remove(gname)
+                                continue
                             if vi == 0 and gname == "calibrated":
-                                times.append(time.perf_counter() - t0)
+                                times.append(res.timings_s["total"])
                             recs.setdefault((var.name, seed, gname), []).append(
-                                score_query(ctx, q, chosen, probs, gname, geo, held)
+                                score_query(ctx, q, res, gname, held)
                             )
             i += 1
             bar.update(1)
@@ -263,56 +248,44 @@ def evaluate(
     }
     for (name, seed, gname), rs in recs.items():
         out["variants"].setdefault(name, {}).setdefault(gname, {})[str(seed)] = summarize(rs)
-    for geos in out["variants"].values():
-        for per_seed in geos.values():
+    for geos_ in out["variants"].values():
+        for per_seed in geos_.values():
             keys = next(iter(per_seed.values())).keys()
             per_seed["mean"] = {kk: _mean([s[kk] for s in per_seed.values()]) for kk in keys}
-            per_seed["std"] = {
-                kk: float(np.nanstd([s[kk] for kk2, s in per_seed.items() if kk2 not in ("mean",)]))
-                for kk in keys
-            }
+            seeds_ = [s for kk2, s in per_seed.items() if kk2 != "mean"]
+            per_seed["std"] = {kk: _std([s[kk] for s in seeds_]) for kk in keys}
     return out
 
 
 def run(args) -> int:
-    from perception.training.cache import load_backbone_net
-    from perception.training.decoder_task import load_decoder
+    from perception.backbones.sim_backbone import SimBackbone
+    from perception.instances import InstanceConfig
+    from perception.localizer import load_decoder
     from perception.training.report import write_markdown
-    from perception.training.textcache import TextCache
     from perception.training.vocab import load_vocabulary
 
     torch.set_num_threads(args.threads)
-    MEMBER_RULE.update(min_score=args.min_score, rel_score=args.rel_score)
     ck = Path(args.checkpoints)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    vocab = load_vocabulary()
-    if args.text_cache and not (out / "text_cache.pt").exists():
-        import shutil
-
-        shutil.copy2(args.text_cache, out / "text_cache.pt")
-    text = TextCache.load_or_build(out / "text_cache.pt", vocab, splits=(args.phrasing,))
-    net = load_backbone_net(ck / "sim_backbone.pt")
-    variants = [DecoderVariant("full", load_decoder(ck / "gasa_decoder.pt"), net, text)]
+    backbone = SimBackbone(checkpoint=ck / "sim_backbone.pt")
+    variants = [
+        Variant("backbone alone", None, posefree=True),
+        Variant("full", load_decoder(str(ck / "gasa_decoder.pt")), posefree=True),
+    ]
     for spec in args.ablation:
         name, _, path = spec.partition("=")
         if not path:
             raise ValueError(f"--ablation wants NAME=PATH, got {spec!r}")
-        variants.append(DecoderVariant(name, load_decoder(path), net, text))
-    # a calibrated rule that reads only the backbone applies to the backbone alone as well
-    rule = getattr(variants[0].decoder, "presence_rule", "")
-    if rule in ("backbone_max", "mask_max"):
-        variants.append(BackboneVariant(net, text, rule, variants[0].threshold))
-    else:
-        variants.append(BackboneVariant(net, text))
+        variants.append(Variant(name, load_decoder(path)))
+    evaluator = Evaluator(backbone, variants, InstanceConfig(score_threshold=args.min_score))
     res = evaluate(
-        variants,
-        net,
+        evaluator,
         args.data,
         args.scenes,
         args.seeds,
         args.posefree_scenes,
-        vocab,
+        load_vocabulary(),
         phrasing=args.phrasing,
     )
     res["checkpoints"] = str(ck)

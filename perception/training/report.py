@@ -14,6 +14,7 @@ MAIN = [
     ("grounding", "grounding"),
     ("absent_rejected", "absent rejected"),
     ("false_rejection", "false rejection"),
+    ("ambiguous", "ambiguous"),
 ]
 LOC = [
     ("median_cm", "median [cm]"),
@@ -100,7 +101,7 @@ def write_markdown(res: dict) -> str:
     ]
     for name, geos in v.items():
         for gname, g in geos.items():
-            for src in ("view", "fused", "head"):
+            for src in ("view", "fused"):
                 if f"loc_{src}_median_cm" not in g["mean"]:
                     continue
                 cells = [
@@ -111,7 +112,7 @@ def write_markdown(res: dict) -> str:
                     )
                     for k, _ in LOC
                 ]
-                label = {"view": "chosen view", "fused": "fused", "head": "decoder head"}[src]
+                label = {"view": "chosen view", "fused": "fused"}[src]
                 lines.append(f"| {name} | {gname} | {label} | " + " | ".join(cells) + " |")
     if res.get("posefree_scenes_tried"):
         lines += [
@@ -123,7 +124,7 @@ def write_markdown(res: dict) -> str:
     if res.get("query_ms_median") is not None:
         lines += [
             "",
-            f"Median time per query in this evaluation (full variant, decoder + "
-            f"candidates + selection, shared CPU): {res['query_ms_median']:.1f} ms.",
+            f"Median Localizer.locate time per query in this evaluation (first variant, "
+            f"features cached per scene, shared CPU): {res['query_ms_median']:.1f} ms.",
         ]
     return "\n".join(lines) + "\n"

@@ -1,5 +1,5 @@
-"""Evaluation pieces: 3D candidate merging, per-query scoring, the whole protocol on synthetic
-shards (structure and sanity of the numbers), shipped float16 decoder checkpoints."""
+"""Evaluation pieces: per-query grading against ground truth, the whole protocol (the
+Localizer on every variant) on synthetic shards, shipped float16 decoder checkpoints."""
 
 from __future__ import annotations
 
@@ -7,102 +7,121 @@ import numpy as np
 import pytest
 import torch
 
-from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
+from perception.backbones.sim_backbone import SimBackbone, SimBackboneConfig, SimBackboneNet
+from perception.localizer import load_decoder
 from perception.modeling.build import build_decoder
-from perception.training.candidates import build_instances, components
-from perception.training.decoder_task import load_decoder, save_decoder
-from perception.training.eval import BackboneVariant, DecoderVariant, evaluate
+from perception.training.decoder_task import save_decoder
+from perception.training.eval import Evaluator, Variant, evaluate, score_query, summarize
 from perception.training.pixel_features import pixel_channels
 from perception.training.report import write_markdown
-from perception.training.textcache import TextCache
 from perception.training.vocab import load_vocabulary
 
 
-def _two_objects(N=3, H=16):
-    """Flat points grid with two 4x4 objects per view at x = 0.1 and x = 0.5 [m]."""
-    pts = np.zeros((N, H, H, 3))
-    pts[..., 0] = np.linspace(0, 0.6, H)[None, None, :]
-    probs = np.zeros((N, 3, H, H), np.float32)
-    probs[:, 0, 4:8, 2:6] = 0.9  # object A
-    probs[:, 1, 4:8, 12:16] = 0.9  # object B
-    probs[:, 2, 4:8, 2:6] = 0.8  # a duplicate query on A
-    return probs, pts, np.ones((N, H, H), bool)
+class _StubText:
+    """A deterministic stand-in for MiniLM (TextFeatures of one random token pair per text)."""
 
-
-def test_members_merge_into_one_instance_per_object_with_consensus_scores():
-    probs, pts, valid = _two_objects()
-    conf = np.array([[0.9, 0.6, 0.8]] * 3)
-    conf[1:, 1] = 0.0  # B is confident only in view 0
-    insts = build_instances(probs, conf, pts, valid, plane=None)
-    assert len(insts) == 2
-    a, b = insts
-    assert sorted(a.members) == [0, 1, 2] and sorted(b.members) == [0]
-    assert a.score == np.float32(0.9) and abs(b.score - 0.6 / 3) < 1e-6
-    assert a.centroid_m[0] < 0.2 < b.centroid_m[0]
-
-
-def test_components_split_a_union_mask():
-    p = np.zeros((10, 10), np.float32)
-    p[1:3, 1:3], p[6:9, 6:9] = 0.9, 0.8
-    cs = components(p)
-    assert len(cs) == 2 and {float(c.max()) for c in cs} == {np.float32(0.9), np.float32(0.8)}
-
-
-class _Stub:
     def encode(self, texts):
-        from types import SimpleNamespace
+        from perception.backbones.base import TextFeatures
 
-        g = torch.Generator().manual_seed(len(texts[0]))
-        tok = torch.randn(1, 2, 384, generator=g)
-        return SimpleNamespace(tokens=tok, pooled=torch.nn.functional.normalize(tok.mean(1), -1))
+        texts = (texts,) if isinstance(texts, str) else tuple(texts)
+        toks = []
+        for t in texts:
+            g = torch.Generator().manual_seed(sum(map(ord, t)))
+            toks.append(torch.randn(1, 2, 384, generator=g))
+        tok = torch.cat(toks)
+        pooled = torch.nn.functional.normalize(tok.mean(1), dim=-1)
+        return TextFeatures(texts, tok, torch.zeros(len(texts), 2, dtype=torch.bool), pooled)
 
 
-def test_protocol_runs_on_synthetic_scenes_and_reports_every_metric(synth_data, tmp_path):
+def _small_backbone():
+    cfg = SimBackboneConfig(widths=(8, 8, 16, 16), d_model=32, d_pix=16)
+    return SimBackbone(config=cfg, text_encoder=_StubText(), seed=0)
+
+
+def test_protocol_runs_the_localizer_on_synthetic_scenes_and_reports_every_metric(
+    synth_data, tmp_path
+):
     torch.manual_seed(0)
-    net = SimBackboneNet(SimBackboneConfig(widths=(8, 8, 16, 16), d_model=32, d_pix=16)).eval()
-    text = TextCache(encoder=_Stub())
     dec = build_decoder("tiny", pix_dim=16 + pixel_channels() + 1).eval()  # mask prior + pos
     path = save_decoder(dec, tmp_path / "d.pt", "tiny", "bb", {})
     blob = torch.load(path, weights_only=True)
     blob["state_dict"] = {k: v.half() for k, v in blob["state_dict"].items()}
     torch.save(blob, path)  # as shipped: float16
-    dec16 = load_decoder(path)
+    dec16 = load_decoder(str(path))
     assert all(p.dtype == torch.float32 for p in dec16.parameters())
-    variants = [DecoderVariant("full", dec16, net, text), BackboneVariant(net, text)]
-    res = evaluate(
-        variants,
-        net,
-        synth_data,
-        n_scenes=2,
-        seeds=[0, 1],
-        posefree_scenes=0,
-        vocab=load_vocabulary(),
-        progress=False,
-    )
+    variants = [Variant("backbone alone"), Variant("full", dec16)]
+    ev = Evaluator(_small_backbone(), variants)
+    res = evaluate(ev, synth_data, 2, [0, 1], 0, load_vocabulary(), progress=False)
     m = res["variants"]["full"]["calibrated"]
     assert set(res["variants"]) == {"full", "backbone alone"}
-    for k in ("miou", "oracle_miou", "macc", "grounding", "grounding_absent", "false_rejection"):
+    for k in ("miou", "oracle_miou", "macc", "grounding", "grounding_absent", "ambiguous"):
         assert k in m["mean"] and k in m["std"]
-    # the oracle picks the best query per view: never below the predicted mask's IoU
-    assert m["mean"]["oracle_miou"] >= m["mean"]["miou"] - 1e-9
+    # the oracle picks the best proposal per view: never below the predicted mask's IoU
+    for v in res["variants"].values():
+        assert v["calibrated"]["mean"]["oracle_miou"] >= v["calibrated"]["mean"]["miou"] - 1e-9
     shares = m["mean"]["share_seen_words"] + m["mean"]["share_held_out_words"]
     assert shares == pytest.approx(1.0)
     md = write_markdown(res)
     assert "| full |" in md and "backbone alone" in md and "held-out" in md
     # training phrasing never uses a held-out word
     res_t = evaluate(
-        variants[:1],
-        net,
+        Evaluator(_small_backbone(), variants[:1]),
         synth_data,
-        n_scenes=2,
-        seeds=[0],
-        posefree_scenes=0,
-        vocab=load_vocabulary(),
+        2,
+        [0],
+        0,
+        load_vocabulary(),
         progress=False,
         phrasing="train",
     )
     assert res_t["phrasing"] == "train"
-    assert res_t["variants"]["full"]["calibrated"]["0"]["share_held_out_words"] == 0.0
+    assert res_t["variants"]["backbone alone"]["calibrated"]["0"]["share_held_out_words"] == 0.0
+
+
+def _answer(status, masks, centroid, props):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        status=status,
+        masks=masks,
+        proposal_probs=props,
+        centroid_m=centroid,
+        centroid_view_m=None if centroid is None else centroid + 0.01,
+    )
+
+
+def test_score_query_grades_the_answer_against_ground_truth(synth_data):
+    from perception.result import AMBIGUOUS, FOUND, NOT_FOUND
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import SceneContext
+    from perception.training.queries import QuerySpec
+
+    scene = next(iter(ShardStore(synth_data).scenes(0)))
+    ctx = SceneContext(scene, posefree=False)
+    gt = ctx.gt_masks == 1  # object 0
+    props = np.stack([gt, ctx.gt_masks == 2], 1).astype(np.float32)  # (N, 2, H, W)
+    c0, c1 = scene.objects.center_m[0], scene.objects.center_m[1]
+    q = QuerySpec("the thing", "class", "thing", 0, (0,), 0)
+
+    right = score_query(ctx, q, _answer(FOUND, gt, c0 + 0.003, props), "calibrated")
+    assert right["ground_ok"] and np.allclose(right["iou"], 1.0) and np.allclose(right["oracle"], 1)
+    assert right["err_fused"] == pytest.approx(0.003 * np.sqrt(3), rel=1e-4)
+    wrong = score_query(ctx, q, _answer(FOUND, ctx.gt_masks == 2, c1, props), "calibrated")
+    assert not wrong["ground_ok"] and max(wrong["iou"]) == 0.0 and np.allclose(wrong["oracle"], 1)
+    amb = score_query(ctx, q, _answer(AMBIGUOUS, gt, c0, props), "calibrated")
+    assert not amb["ground_ok"] and amb["ambiguous"] and not amb["found"]
+    miss = score_query(ctx, q, _answer(NOT_FOUND, gt * 0, None, props), "calibrated")
+    assert not miss["ground_ok"] and max(miss["iou"]) == 0.0
+    m = summarize([right, wrong, amb, miss])
+    assert m["grounding"] == 0.25 and m["ambiguous"] == 0.25
+    assert m["false_rejection"] == 0.25  # only the "not found" answer rejects a present target
+    absent = QuerySpec("the zebra", "absent", "zebra", 0, (), None)
+    assert score_query(ctx, absent, _answer(NOT_FOUND, gt * 0, None, props), "calibrated")[
+        "ground_ok"
+    ]
+    assert not score_query(ctx, absent, _answer(AMBIGUOUS, gt, c0, props), "calibrated")[
+        "ground_ok"
+    ]
 
 
 def test_held_out_word_detection():

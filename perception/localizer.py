@@ -198,17 +198,22 @@ class Localizer:
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
         probs = probs.numpy()
+        geo = state.geometry
+        pts = np.nan_to_num(geo.points_world, nan=0.0)
         if scores is None:  # instances are the semantic mask's connected components
             view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
-            probs, scores = split_components(probs, view_presence)
+            ic = self.config.instances
+            probs, scores = split_components(
+                probs, view_presence, ic.mask_threshold, ic.min_pixels,
+                pts, geo.valid, ic.depth_gap_m,
+            )  # fmt: skip
         else:
             scores = scores.numpy()
         t2 = time.perf_counter()
-        geo = state.geometry
         inst = build_instances(
             probs,
             scores,
-            np.nan_to_num(geo.points_world, nan=0.0),
+            pts,
             geo.valid,
             state.plane,
             self.config.instances,

@@ -99,3 +99,60 @@ def test_score_is_multi_view_consensus_and_one_view_detections_are_dropped():
         probs, scores, points, valid, TABLE_PLANE, InstanceConfig(min_relative_score=0.2)
     )
     assert len(kept) == 2 and kept[1].score == pytest.approx(0.9 / 4)
+
+
+def _depth_scene(H=40, W=40, f=60.0):
+    """A camera 1 m above a table (z = 0) looking straight down, pixel rays as (H, W, 3) unit
+    directions: points at a given height are where the rays meet that plane."""
+    u, v = np.meshgrid(np.arange(W) - W / 2 + 0.5, np.arange(H) - H / 2 + 0.5)
+    return np.stack([u / f, v / f, np.ones_like(u)], -1)
+
+
+def _points(heights_m, rays):
+    """(H, W, 3) world points [m] (z up) of surfaces at ``heights_m`` (H, W) under the camera."""
+    z = 1.0 - heights_m  # depth along the optical axis
+    p = rays * z[..., None]
+    return np.stack([p[..., 0], p[..., 1], heights_m], -1)
+
+
+def test_split_by_depth_cuts_a_blob_that_spans_two_objects_at_different_heights():
+    from perception.instances import split_by_depth
+
+    rays = _depth_scene()
+    h = np.zeros((40, 40))
+    h[8:30, 5:20] = 0.12  # a tall box ...
+    h[8:30, 20:34] = 0.04  # ... that overlaps a low one in the image: one blob
+    blob = h > 0
+    pieces = split_by_depth(blob, _points(h, rays), np.ones_like(blob))
+    assert len(pieces) == 2
+    assert sum(p.sum() for p in pieces) == blob.sum()  # a partition of the blob
+    tall = next(p for p in pieces if p[15, 10])
+    assert (tall == (h == 0.12)).mean() > 0.99
+
+
+def test_split_by_depth_keeps_one_continuous_surface_whole():
+    from perception.instances import split_by_depth
+
+    rays = _depth_scene()
+    yy, xx = np.mgrid[0:40, 0:40]
+    r = np.hypot(yy - 20, xx - 20)
+    h = np.where(r < 12, 0.08 - 0.004 * r, 0.0)  # a smooth dome, 8 cm down to 3 cm at its rim
+    h[18:22, 32:35] = 0.05  # a handle, touching the rim
+    blob = h > 0
+    pieces = split_by_depth(blob, _points(h, rays), np.ones_like(blob))
+    assert len(pieces) == 1 and (pieces[0] == blob).all()
+    # the same blob without depth cannot be cut
+    assert len(split_by_depth(blob, _points(h, rays), np.zeros_like(blob))) == 1
+
+
+def test_split_by_depth_rejoins_a_hollow_whose_inside_meets_its_rim_on_one_side():
+    from perception.instances import split_by_depth
+
+    rays = _depth_scene()
+    yy, xx = np.mgrid[0:40, 0:40]
+    r = np.hypot(yy - 20, xx - 20)
+    inside = 0.08 - 0.06 * np.clip((xx - 10) / 20, 0, 1)  # level with the rim on the left
+    h = np.where(r < 10, inside, np.where(r < 13, 0.08, 0.0))  # 6 cm below it on the right
+    blob = h > 0
+    pieces = split_by_depth(blob, _points(h, rays), np.ones_like(blob))
+    assert len(pieces) == 1 and (pieces[0] == blob).all()

@@ -29,6 +29,7 @@ DEFAULT_DECODER_CKPT = CHECKPOINT_DIR / "gasa_decoder.pt"
 # selection, no decoder: on held-out scenes it measured better than the trained GASA decoder
 # (perception/checkpoints/eval_*.md, issue-6 benchmark). decoder="gasa" runs the paper's model.
 DEFAULT_DECODER = "none"
+INSTANCE_CONSENSUS = "instance_consensus"  # a presence rule read off the 3D instances
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,16 @@ class LocalizerConfig:
             raise ValueError(f"LocalizerConfig.decoder {self.decoder!r}; allowed: gasa, none")
         if self.presence_threshold is not None and not 0.0 < self.presence_threshold < 1.0:
             raise ValueError("LocalizerConfig.presence_threshold must be in (0, 1) or None")
+
+
+class Proposal(NamedTuple):
+    """One phrase's proposals before selection. instances: 3D instances, best score first;
+    presence: the object-present value by the calibrated rule; probs: (N, Q, H, W) proposal
+    probability maps (instances' members index them)."""
+
+    instances: list[Instance]
+    presence: float
+    probs: np.ndarray
 
 
 class _Decision(NamedTuple):
@@ -112,6 +123,7 @@ class Localizer:
     def from_config(cls, config: LocalizerConfig = LocalizerConfig()) -> Localizer:
         from perception.backbones import build_backbone
         from perception.geometry import build_provider
+        from perception.modeling.build import load_decoder
 
         bb_ckpt = config.backbone_checkpoint
         if bb_ckpt is None and config.backbone == "sim" and DEFAULT_BACKBONE_CKPT.exists():
@@ -180,7 +192,6 @@ class Localizer:
         with torch.inference_mode():
             if self.decoder is None:  # backbone alone: one semantic mask per view
                 logits = out.mask_logits[:, None]  # (N, 1, h, w)
-                presence = self._backbone_presence(out)
                 scores = None
             else:
                 dec = self.decoder(
@@ -218,6 +229,8 @@ class Localizer:
             state.plane,
             self.config.instances,
         )
+        if self.decoder is None:
+            presence = self._backbone_presence(out, inst)
         t3 = time.perf_counter()
         for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + dt
@@ -235,12 +248,15 @@ class Localizer:
         bb_mask = backbone_out.mask_logits
         return presence_value(rule, presence_logit, scores, bb_presence, bb_mask)
 
-    def _backbone_presence(self, out) -> float:
+    def _backbone_presence(self, out, instances: list[Instance]) -> float:
         """Without a decoder: the backbone's calibrated rule (shipped in its checkpoint), else
-        its presence head (max over views)."""
+        its presence head (max over views). ``instance_consensus`` reads the best instance's
+        multi-view consensus score: an object is there when most views see it."""
         rule = getattr(self.backbone, "presence_rule", None)
         if rule is None:
             return float(out.presence_logit.float().amax().sigmoid())
+        if rule == INSTANCE_CONSENSUS:
+            return float(instances[0].score) if instances else 0.0
         from perception.training.calibrate import presence_value
 
         return presence_value(rule, out.presence_logit, None, out.presence_logit, out.mask_logits)
@@ -279,6 +295,11 @@ class Localizer:
         return pixel_inputs(pix, pts, ok, modes[extra], out.mask_logits)
 
     # ---- public -------------------------------------------------------------------------
+
+    def propose(self, capture: Capture, phrase: str, qualifier_index: int = 0) -> Proposal:
+        """One object phrase (no spatial words) -> its instances and presence, no selection."""
+        state = self.set_capture(capture)
+        return Proposal(*self._propose(state, phrase, qualifier_index, {}))
 
     def locate(self, capture: Capture, text: str, keep_proposals: bool = False) -> LocateResult:
         """Ground ``text`` (an object phrase, verb already stripped) in ``capture``.
@@ -383,26 +404,3 @@ class Localizer:
             view_names=geo.view_names,
             timings_s=timings,
         )
-
-
-def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0):
-    """A GASA decoder from ``{"config", "state_dict"}`` or, without one, a random-init registry
-    config (for tests and ablations of the architecture)."""
-    import torch
-
-    from perception.modeling.build import build_decoder
-    from perception.modeling.config import DecoderConfig
-
-    if checkpoint is None:
-        torch.manual_seed(seed)
-        return build_decoder(config_name).eval()
-    blob = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
-    if not isinstance(blob, dict) or "config" not in blob or "state_dict" not in blob:
-        raise ValueError(f"{checkpoint}: not a decoder checkpoint (needs 'config', 'state_dict')")
-    dec = build_decoder(DecoderConfig(**blob["config"]))
-    dec.load_state_dict({k: v.float() if v.is_floating_point() else v
-                         for k, v in blob["state_dict"].items()})  # fmt: skip
-    if "presence_rule" in blob:  # calibrated on training scenes by `train --stage calibrate`
-        dec.presence_rule = str(blob["presence_rule"])
-        dec.presence_threshold = float(blob["presence_threshold"])
-    return dec.eval()

@@ -202,7 +202,7 @@ class SimBackbone(SemanticBackbone):
             self.net = SimBackboneNet(cfg)
             self.net.load_state_dict(blob["state_dict"])
             # calibrated on training scenes at ship time: how to read "present" from this
-            # backbone alone (perception.training.calibrate.BACKBONE_RULES)
+            # backbone alone (perception.training.calibrate_localizer.LOCALIZER_RULES)
             self.presence_rule = blob.get("presence_rule")
             self.presence_threshold = float(blob.get("presence_threshold", 0.5))
         else:

@@ -1,4 +1,5 @@
-"""build_decoder(config) and the registry of named decoder configurations.
+"""build_decoder(config), load_decoder(checkpoint) and the registry of named decoder
+configurations.
 
 "paper": the paper's appendix numbers. "paper_authors": the authors' code variant (normalised PE,
 mean-initialised fixed anchors). Ablations (paper Table "ablation"): "no_gasa", "no_pe",
@@ -10,6 +11,7 @@ meant as the embedded sim perception's decoder. "tiny": for tests.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 from perception.modeling.config import DecoderConfig
 from perception.modeling.decoder import GASADecoder
@@ -56,3 +58,23 @@ def build_decoder(config: DecoderConfig | str, **overrides) -> GASADecoder:
     else:
         cfg = dataclasses.replace(config, **overrides) if overrides else config
     return GASADecoder(cfg)
+
+
+def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0):
+    """A GASA decoder from ``{"config", "state_dict"}`` or, without one, a random-init registry
+    config (for tests and ablations of the architecture)."""
+    import torch
+
+    if checkpoint is None:
+        torch.manual_seed(seed)
+        return build_decoder(config_name).eval()
+    blob = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
+    if not isinstance(blob, dict) or "config" not in blob or "state_dict" not in blob:
+        raise ValueError(f"{checkpoint}: not a decoder checkpoint (needs 'config', 'state_dict')")
+    dec = build_decoder(DecoderConfig(**blob["config"]))
+    dec.load_state_dict({k: v.float() if v.is_floating_point() else v
+                         for k, v in blob["state_dict"].items()})  # fmt: skip
+    if "presence_rule" in blob:  # calibrated on training scenes by `train --stage calibrate`
+        dec.presence_rule = str(blob["presence_rule"])
+        dec.presence_threshold = float(blob["presence_threshold"])
+    return dec.eval()

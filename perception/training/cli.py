@@ -5,7 +5,9 @@ Stages (all by default, in order; each resumes from its own folder under ``out``
   pretrain  the sim backbone alone, single-view text-conditioned segmentation (out/pretrain/)
   cache     frozen-backbone image features of train / val views (out/cache/)
   decoder   the GASA decoder on multi-view samples over the cache (out/decoder/)
-  calibrate presence rule + threshold chosen on TRAINING samples, stored in the decoder file
+  calibrate presence rule + threshold chosen on TRAINING samples, stored in the decoder file;
+            and (when the run owns its backbone) the decoder-free Localizer's rule, which
+            ``ship`` stores in the backbone file
   ship      copy backbone + decoder checkpoints to ``ship`` (the Localizer's default)
 Under ``torchrun`` (WORLD_SIZE set) pretrain and decoder run DDP; the other stages run on rank 0.
 """
@@ -144,7 +146,7 @@ def run_calibrate(cfg) -> dict:
 
     import torch
 
-    from perception.localizer import load_decoder
+    from perception.modeling.build import load_decoder
     from perception.training.cache import FeatureCache, load_backbone_net
     from perception.training.calibrate import calibrate_presence
     from perception.training.textcache import TextCache
@@ -168,24 +170,40 @@ def run_calibrate(cfg) -> dict:
     metrics["presence_calibration"] = cal
     m.write_text(json.dumps(metrics, indent=1))
     print(f"presence calibration: {cal}")
+    if cfg.base is None:  # this run owns its backbone: calibrate the decoder-free Localizer
+        run_calibrate_backbone(cfg)
+    return cal
+
+
+def run_calibrate_backbone(cfg) -> dict:
+    """The Localizer without a decoder, on training scenes (calibrate_localizer.py); the
+    result goes into pretrain/metrics.json, which ``ship`` reads."""
+    import json
+
+    from perception.backbones.sim_backbone import SimBackbone
+    from perception.training.calibrate_localizer import calibrate_backbone_presence
+
+    backbone = SimBackbone(checkpoint=cfg.out / "pretrain" / BACKBONE_FILE)
+    cal = calibrate_backbone_presence(backbone, cfg.train_data)
+    m = cfg.out / "pretrain" / "metrics.json"
+    metrics = json.loads(m.read_text()) if m.exists() else {}
+    metrics["presence_calibration"] = cal
+    m.write_text(json.dumps(metrics, indent=1))
+    print(f"backbone presence calibration: {cal}")
     return cal
 
 
 def _backbone_presence(metrics_path: Path) -> dict:
-    """The best calibrated presence rule that reads the backbone alone (for the Localizer without
-    a decoder), from the calibrate stage's results; {} when there are none."""
+    """The calibrated presence rule of the Localizer without a decoder (run_calibrate_backbone's
+    result in pretrain/metrics.json); {} when there is none."""
     import json
-
-    from perception.training.calibrate import BACKBONE_RULES
 
     if not metrics_path.exists():
         return {}
-    rules = json.loads(metrics_path.read_text()).get("presence_calibration", {}).get("rules", {})
-    own = {r: v for r, v in rules.items() if r in BACKBONE_RULES}
-    if not own:
+    cal = json.loads(metrics_path.read_text()).get("presence_calibration")
+    if not cal:
         return {}
-    best = max(own, key=lambda r: own[r][1])
-    return {"presence_rule": best, "presence_threshold": float(own[best][0])}
+    return {"presence_rule": cal["rule"], "presence_threshold": float(cal["threshold"])}
 
 
 def run_ship(cfg) -> None:
@@ -197,7 +215,7 @@ def run_ship(cfg) -> None:
         return
     cfg.ship.mkdir(parents=True, exist_ok=True)
     bb = torch.load((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, weights_only=True)
-    bb.update(_backbone_presence(cfg.out / "decoder" / "metrics.json"))
+    bb.update(_backbone_presence((cfg.base or cfg.out) / "pretrain" / "metrics.json"))
     torch.save(bb, cfg.ship / BACKBONE_FILE)
     blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
     blob["state_dict"] = {

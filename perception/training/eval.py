@@ -260,7 +260,7 @@ def evaluate(
 def run(args) -> int:
     from perception.backbones.sim_backbone import SimBackbone
     from perception.instances import InstanceConfig
-    from perception.localizer import load_decoder
+    from perception.modeling.build import load_decoder
     from perception.training.report import write_markdown
     from perception.training.vocab import load_vocabulary
 

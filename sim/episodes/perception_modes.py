@@ -399,7 +399,8 @@ def build_mode(spec: ModeSpec):
     if spec.name == "gt_masks":
         return GTMasksMode(spec.geometry)
     from perception.backbones import build_backbone
-    from perception.localizer import Localizer, LocalizerConfig, load_decoder
+    from perception.localizer import Localizer, LocalizerConfig
+    from perception.modeling.build import load_decoder
 
     ck = checkpoint_dir(spec.checkpoint_dir)
     bb = ck / "sim_backbone.pt"

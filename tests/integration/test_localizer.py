@@ -31,7 +31,7 @@ def localizer():
     cfg = LocalizerConfig(backbone_checkpoint=None, decoder_checkpoint=None)
     from perception.backbones import build_backbone
     from perception.geometry import build_provider
-    from perception.localizer import load_decoder
+    from perception.modeling.build import load_decoder
 
     return Localizer(
         build_backbone("sim"), load_decoder(None, "sim"), build_provider("calibrated"), cfg
@@ -132,3 +132,36 @@ def test_locate_cli_writes_masks_overlay_and_json(tmp_path):
         main(["locate", "--capture", str(tmp_path / "nope"), "--text", "mug", "--out", str(out)])
         == 2
     )
+
+
+def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
+    import dataclasses
+
+    import torch
+
+    from perception.backbones import build_backbone
+    from perception.geometry import build_provider
+    from perception.localizer import INSTANCE_CONSENSUS
+
+    bb = build_backbone("sim")
+    bb.presence_rule, bb.presence_threshold = INSTANCE_CONSENSUS, 0.7
+    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    one = _capture(1).views[0]
+    cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(2)))  # one pose
+    real = bb.condition
+    seen_in = {"views": (0, 1)}
+
+    def blob_in_views(image, text):  # a confident blob over the near box, in some views
+        out = real(image, text)
+        logits = torch.full_like(out.mask_logits, -10.0)
+        for v in seen_in["views"]:
+            logits[v, 10:15, 10:15] = 10.0
+        return dataclasses.replace(out, mask_logits=logits)
+
+    bb.condition = blob_in_views
+    both = loc.locate(cap, "the box")
+    assert both.status == "found" and both.presence_prob == pytest.approx(1.0, abs=0.02)
+    assert both.presence_prob == pytest.approx(both.candidates[0].score)
+    seen_in["views"] = (0,)  # seen by one view of two: consensus 0.5 < 0.7
+    single = loc.locate(cap, "the box")
+    assert single.status == "not_found" and single.presence_prob == pytest.approx(0.5, abs=0.02)

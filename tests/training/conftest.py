@@ -126,3 +126,33 @@ def synth_data(tmp_path_factory):
     make_shard(root / "shard_00000.npz", n_scenes=4, seed=0)
     make_shard(root / "shard_00001.npz", n_scenes=3, seed=10)
     return root
+
+
+class _StubText:
+    """A deterministic stand-in for MiniLM (TextFeatures of one random token pair per text)."""
+
+    def encode(self, texts):
+        import torch
+
+        from perception.backbones.base import TextFeatures
+
+        texts = (texts,) if isinstance(texts, str) else tuple(texts)
+        toks = []
+        for t in texts:
+            g = torch.Generator().manual_seed(sum(map(ord, t)))
+            toks.append(torch.randn(1, 2, 384, generator=g))
+        tok = torch.cat(toks)
+        pooled = torch.nn.functional.normalize(tok.mean(1), dim=-1)
+        return TextFeatures(texts, tok, torch.zeros(len(texts), 2, dtype=torch.bool), pooled)
+
+
+@pytest.fixture
+def small_backbone():
+    """A factory of small random-weight SimBackbones with a stub text encoder."""
+    from perception.backbones.sim_backbone import SimBackbone, SimBackboneConfig
+
+    def make(seed: int = 0):
+        cfg = SimBackboneConfig(widths=(8, 8, 16, 16), d_model=32, d_pix=16)
+        return SimBackbone(config=cfg, text_encoder=_StubText(), seed=seed)
+
+    return make

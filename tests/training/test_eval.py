@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from perception.backbones.sim_backbone import SimBackbone, SimBackboneConfig, SimBackboneNet
-from perception.localizer import load_decoder
-from perception.modeling.build import build_decoder
+from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
+from perception.modeling.build import build_decoder, load_decoder
 from perception.training.decoder_task import save_decoder
 from perception.training.eval import Evaluator, Variant, evaluate, score_query, summarize
 from perception.training.pixel_features import pixel_channels
@@ -17,29 +16,8 @@ from perception.training.report import write_markdown
 from perception.training.vocab import load_vocabulary
 
 
-class _StubText:
-    """A deterministic stand-in for MiniLM (TextFeatures of one random token pair per text)."""
-
-    def encode(self, texts):
-        from perception.backbones.base import TextFeatures
-
-        texts = (texts,) if isinstance(texts, str) else tuple(texts)
-        toks = []
-        for t in texts:
-            g = torch.Generator().manual_seed(sum(map(ord, t)))
-            toks.append(torch.randn(1, 2, 384, generator=g))
-        tok = torch.cat(toks)
-        pooled = torch.nn.functional.normalize(tok.mean(1), dim=-1)
-        return TextFeatures(texts, tok, torch.zeros(len(texts), 2, dtype=torch.bool), pooled)
-
-
-def _small_backbone():
-    cfg = SimBackboneConfig(widths=(8, 8, 16, 16), d_model=32, d_pix=16)
-    return SimBackbone(config=cfg, text_encoder=_StubText(), seed=0)
-
-
 def test_protocol_runs_the_localizer_on_synthetic_scenes_and_reports_every_metric(
-    synth_data, tmp_path
+    synth_data, small_backbone, tmp_path
 ):
     torch.manual_seed(0)
     dec = build_decoder("tiny", pix_dim=16 + pixel_channels() + 1).eval()  # mask prior + pos
@@ -50,7 +28,7 @@ def test_protocol_runs_the_localizer_on_synthetic_scenes_and_reports_every_metri
     dec16 = load_decoder(str(path))
     assert all(p.dtype == torch.float32 for p in dec16.parameters())
     variants = [Variant("backbone alone"), Variant("full", dec16)]
-    ev = Evaluator(_small_backbone(), variants)
+    ev = Evaluator(small_backbone(), variants)
     res = evaluate(ev, synth_data, 2, [0, 1], 0, load_vocabulary(), progress=False)
     m = res["variants"]["full"]["calibrated"]
     assert set(res["variants"]) == {"full", "backbone alone"}
@@ -65,7 +43,7 @@ def test_protocol_runs_the_localizer_on_synthetic_scenes_and_reports_every_metri
     assert "| full |" in md and "backbone alone" in md and "held-out" in md
     # training phrasing never uses a held-out word
     res_t = evaluate(
-        Evaluator(_small_backbone(), variants[:1]),
+        Evaluator(small_backbone(), variants[:1]),
         synth_data,
         2,
         [0],

@@ -1,0 +1,110 @@
+"""Presence calibration of the Localizer without a decoder (the shipped default), on TRAINING
+scenes (never the validation split), through the Localizer itself.
+
+Rules: ``mask_max`` (calibrate.py: the backbone's most confident pixel) and
+``instance_consensus`` (the best 3D instance's multi-view consensus score: the mean over views
+of its member confidence, so an object is there when most views see it confidently). Queries
+of every kind (training phrasing, the rig views) label their target phrase present or absent;
+a relation's reference phrase counts as one more present phrase, since the Localizer gates it
+too. Each rule's threshold maximises balanced accuracy on half the phrases (midway between the
+values on either side of the cut) and is scored on the other half; the best rule goes into the
+shipped backbone checkpoint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.localizer import INSTANCE_CONSENSUS
+from perception.training.calibrate import _best_threshold, presence_value
+
+LOCALIZER_RULES = ("mask_max", INSTANCE_CONSENSUS)
+
+
+def localizer_presence_values(loc, capture, phrase: str) -> dict[str, float]:
+    """Every rule's value for one phrase on one capture (``loc``: a Localizer, no decoder)."""
+    bb = loc.backbone
+    out = bb.condition(bb.encode_images(np.stack([v.rgb for v in capture.views])),
+                       bb.encode_text(phrase).select(0))  # fmt: skip
+    insts = loc.propose(capture, phrase).instances
+    return {
+        "mask_max": presence_value("mask_max", out.presence_logit, None, None, out.mask_logits),
+        INSTANCE_CONSENSUS: float(insts[0].score) if insts else 0.0,
+    }
+
+
+def calibrate_backbone_presence(
+    backbone, data_root, n_scenes: int = 150, seeds=(0, 1, 2), progress: bool = False
+) -> dict:
+    """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)}, "n"}."""
+    from tqdm import tqdm
+
+    from perception.geometry import build_provider
+    from perception.localizer import Localizer, LocalizerConfig
+    from perception.spatial.parser import parse_query
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS, SceneContext
+    from perception.training.queries import KINDS, sample_query
+    from perception.training.vocab import load_vocabulary
+
+    vocab = load_vocabulary()
+    store = ShardStore(data_root)
+    loc = Localizer(backbone, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    vals: dict[str, list[float]] = {r: [] for r in LOCALIZER_RULES}
+    y: list[bool] = []
+    bar = tqdm(total=n_scenes, unit="scene", disable=not progress)
+    i = 0
+    for k in range(len(store)):
+        for scene in store.scenes(k):
+            if i >= n_scenes:
+                break
+            ctx = SceneContext(scene, posefree=False)
+            objs = scene.objects_in(RIG_VIEWS)
+            for seed in seeds:
+                for ki, kind in enumerate(KINDS):
+                    rng = np.random.default_rng([seed, scene.seed, ki, 99])
+                    q = sample_query(objs, vocab, "train", rng, kind=kind)
+                    if q is None:
+                        continue
+                    p = parse_query(q.text)
+                    phrases = [(p.target_phrase, q.present)]
+                    if p.relation is not None:
+                        phrases.append((p.reference_phrase, True))
+                    for phrase, present in phrases:
+                        v = localizer_presence_values(loc, ctx.captures["calibrated"], phrase)
+                        for r in LOCALIZER_RULES:
+                            vals[r].append(v[r])
+                        y.append(bool(present))
+            i += 1
+            bar.update(1)
+        if i >= n_scenes:
+            break
+    bar.close()
+    ya = np.array(y)
+    # a seeded random half (phrases come in a fixed kind order, so parity would not mix them)
+    half = np.random.default_rng(0).permutation(len(ya)) < len(ya) // 2
+    for h in (half, ~half):
+        if ya[h].all() or not ya[h].any():
+            raise ValueError(
+                f"presence calibration needs present and absent phrases in both halves; got "
+                f"{int(ya.sum())} present, {int((~ya).sum())} absent: use more scenes"
+            )
+    res = {}
+    for r in LOCALIZER_RULES:
+        v = np.array(vals[r])
+        thr, _ = _best_threshold(v[half], ya[half])
+        below = v[half][v[half] < thr]
+        if len(below):  # the same split of the fitting half, with the widest margin
+            thr = 0.5 * (thr + float(below.max()))
+        h = ~half
+        acc = 0.5 * (np.mean(v[h][ya[h]] >= thr) + np.mean(v[h][~ya[h]] < thr))
+        res[r] = (thr, float(acc))
+    best = max(LOCALIZER_RULES, key=lambda r: res[r][1])
+    return {
+        "rule": best,
+        "threshold": res[best][0],
+        "heldout_balanced_acc": res[best][1],
+        "rules": res,
+        "n_present": int(ya.sum()),
+        "n_absent": int((~ya).sum()),
+    }

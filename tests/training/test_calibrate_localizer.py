@@ -1,0 +1,57 @@
+"""Presence calibration of the decoder-free Localizer on (synthetic) training scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.training import calibrate_localizer as cl
+
+
+def test_calibration_labels_every_phrase_and_keeps_the_best_separating_rule(
+    synth_data, small_backbone, monkeypatch
+):
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS
+    from perception.training.vocab import load_vocabulary
+
+    # per scene (keyed by its first view), the phrases that name a visible object
+    vocab, named = load_vocabulary(), {}
+    for k in range(len(ShardStore(synth_data))):
+        for scene in ShardStore(synth_data).scenes(k):
+            objs, phrases = scene.objects_in(RIG_VIEWS), set()
+            for i in np.flatnonzero(objs.visible):
+                for cw in vocab.class_words(objs.cls[i], "train"):
+                    phrases.add(cw)
+                    phrases.update(f"{w} {cw}" for w in vocab.color_words(objs.color[i], "train"))
+            named[scene.rgb[RIG_VIEWS[0]].tobytes()] = phrases
+    seen = []
+
+    def values(loc, capture, phrase):  # a rule that separates named objects from absent ones
+        seen.append(phrase)
+        present = phrase in named[capture.views[0].rgb.tobytes()]
+        return {"mask_max": 0.5, cl.INSTANCE_CONSENSUS: 0.9 if present else 0.2}
+
+    monkeypatch.setattr(cl, "localizer_presence_values", values)
+    res = cl.calibrate_backbone_presence(small_backbone(), synth_data, n_scenes=7, seeds=(0, 1, 2))
+    assert res["n_present"] > 0 and res["n_absent"] > 0
+    assert res["n_present"] + res["n_absent"] == len(seen)
+    assert res["rule"] == cl.INSTANCE_CONSENSUS
+    assert 0.2 < res["threshold"] <= 0.9 and res["heldout_balanced_acc"] == 1.0
+    assert res["rules"]["mask_max"][1] == 0.5  # a constant tells nothing
+
+
+def test_rule_values_come_from_the_localizer(synth_data, small_backbone):
+    from perception.geometry import build_provider
+    from perception.localizer import Localizer, LocalizerConfig
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import SceneContext
+
+    scene = next(iter(ShardStore(synth_data).scenes(0)))
+    cap = SceneContext(scene, posefree=False).captures["calibrated"]
+    loc = Localizer(
+        small_backbone(), None, build_provider("calibrated"), LocalizerConfig(decoder="none")
+    )
+    v = cl.localizer_presence_values(loc, cap, "red cube")
+    insts = loc.propose(cap, "red cube").instances
+    assert v[cl.INSTANCE_CONSENSUS] == (insts[0].score if insts else 0.0)
+    assert 0.0 <= v["mask_max"] <= 1.0

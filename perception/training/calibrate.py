@@ -70,6 +70,22 @@ def _best_threshold(v: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return best
 
 
+def fit_rules(vals: dict, y: np.ndarray, half: np.ndarray, margin: bool = False) -> dict:
+    """Per rule: the threshold of best balanced accuracy on the ``half`` samples (with
+    ``margin``: midway to the next value below it, the same split with the widest margin) and
+    its balanced accuracy on the others. vals: rule -> (n,) values; y, half: (n,) bool."""
+    res = {}
+    for r, v in vals.items():
+        thr, _ = _best_threshold(v[half], y[half])
+        below = v[half][v[half] < thr]
+        if margin and len(below):
+            thr = 0.5 * (thr + float(below.max()))
+        h = ~half
+        acc = 0.5 * (np.mean(v[h][y[h]] >= thr) + np.mean(v[h][~y[h]] < thr))
+        res[r] = (thr, float(acc))
+    return res
+
+
 @torch.no_grad()
 def calibrate_presence(
     decoder, net, cache, text_cache, vocab, n: int = 256, seed: int = 99, views_used=(0, 1, 2, 3)
@@ -101,12 +117,7 @@ def calibrate_presence(
                 )
     y = np.array(y)
     half = np.arange(len(y)) % 4 < 2
-    res = {}
-    for r in RULES:
-        v = np.array(vals[r])
-        thr, _ = _best_threshold(v[half], y[half])
-        acc = 0.5 * (np.mean(v[~half][y[~half]] >= thr) + np.mean(v[~half][~y[~half]] < thr))
-        res[r] = (thr, float(acc))
+    res = fit_rules({r: np.array(vals[r]) for r in RULES}, y, half)
     best = max(RULES, key=lambda r: res[r][1])
     return {
         "rule": best,

@@ -13,10 +13,12 @@ shipped backbone checkpoint.
 
 from __future__ import annotations
 
+from itertools import islice
+
 import numpy as np
 
 from perception.localizer import INSTANCE_CONSENSUS
-from perception.training.calibrate import _best_threshold, presence_value
+from perception.training.calibrate import fit_rules, presence_value
 
 LOCALIZER_RULES = ("mask_max", INSTANCE_CONSENSUS)
 
@@ -36,7 +38,8 @@ def localizer_presence_values(loc, capture, phrase: str) -> dict[str, float]:
 def calibrate_backbone_presence(
     backbone, data_root, n_scenes: int = 150, seeds=(0, 1, 2), progress: bool = False
 ) -> dict:
-    """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)}, "n"}."""
+    """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
+    "n_present", "n_absent"} (phrases)."""
     from tqdm import tqdm
 
     from perception.geometry import build_provider
@@ -52,34 +55,25 @@ def calibrate_backbone_presence(
     loc = Localizer(backbone, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     vals: dict[str, list[float]] = {r: [] for r in LOCALIZER_RULES}
     y: list[bool] = []
-    bar = tqdm(total=n_scenes, unit="scene", disable=not progress)
-    i = 0
-    for k in range(len(store)):
-        for scene in store.scenes(k):
-            if i >= n_scenes:
-                break
-            ctx = SceneContext(scene, posefree=False)
-            objs = scene.objects_in(RIG_VIEWS)
-            for seed in seeds:
-                for ki, kind in enumerate(KINDS):
-                    rng = np.random.default_rng([seed, scene.seed, ki, 99])
-                    q = sample_query(objs, vocab, "train", rng, kind=kind)
-                    if q is None:
-                        continue
-                    p = parse_query(q.text)
-                    phrases = [(p.target_phrase, q.present)]
-                    if p.relation is not None:
-                        phrases.append((p.reference_phrase, True))
-                    for phrase, present in phrases:
-                        v = localizer_presence_values(loc, ctx.captures["calibrated"], phrase)
-                        for r in LOCALIZER_RULES:
-                            vals[r].append(v[r])
-                        y.append(bool(present))
-            i += 1
-            bar.update(1)
-        if i >= n_scenes:
-            break
-    bar.close()
+    scenes = islice(store.iter_scenes(), n_scenes)
+    for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):
+        capture = SceneContext(scene, posefree=False).captures["calibrated"]
+        objs = scene.objects_in(RIG_VIEWS)
+        for seed in seeds:
+            for ki, kind in enumerate(KINDS):
+                rng = np.random.default_rng([seed, scene.seed, ki, 99])
+                q = sample_query(objs, vocab, "train", rng, kind=kind)
+                if q is None:
+                    continue
+                p = parse_query(q.text)
+                phrases = [(p.target_phrase, q.present)]
+                if p.relation is not None:
+                    phrases.append((p.reference_phrase, True))
+                for phrase, present in phrases:
+                    v = localizer_presence_values(loc, capture, phrase)
+                    for r in LOCALIZER_RULES:
+                        vals[r].append(v[r])
+                    y.append(bool(present))
     ya = np.array(y)
     # a seeded random half (phrases come in a fixed kind order, so parity would not mix them)
     half = np.random.default_rng(0).permutation(len(ya)) < len(ya) // 2
@@ -89,16 +83,7 @@ def calibrate_backbone_presence(
                 f"presence calibration needs present and absent phrases in both halves; got "
                 f"{int(ya.sum())} present, {int((~ya).sum())} absent: use more scenes"
             )
-    res = {}
-    for r in LOCALIZER_RULES:
-        v = np.array(vals[r])
-        thr, _ = _best_threshold(v[half], ya[half])
-        below = v[half][v[half] < thr]
-        if len(below):  # the same split of the fitting half, with the widest margin
-            thr = 0.5 * (thr + float(below.max()))
-        h = ~half
-        acc = 0.5 * (np.mean(v[h][ya[h]] >= thr) + np.mean(v[h][~ya[h]] < thr))
-        res[r] = (thr, float(acc))
+    res = fit_rules({r: np.array(vals[r]) for r in LOCALIZER_RULES}, ya, half, margin=True)
     best = max(LOCALIZER_RULES, key=lambda r: res[r][1])
     return {
         "rule": best,

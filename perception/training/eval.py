@@ -22,6 +22,7 @@ backbone alone and the full model, on class, colour + class and absent queries).
 from __future__ import annotations
 
 import json
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -197,45 +198,39 @@ def evaluate(
     held = vocab.held_out_words()
     recs: dict[tuple, list] = {}
     times, pf_tried, pf_errors = [], 0, []
-    bar = tqdm(total=n_scenes, unit="scene", disable=not progress)
     i = 0
-    for k in range(len(store)):
-        for scene in store.scenes(k):
-            if i >= n_scenes:
-                break
-            ctx = SceneContext(scene, posefree=i < posefree_scenes)
-            geos = list(ctx.captures)
-            if "posefree" in geos:
-                pf_tried += 1
-            objs = scene.objects_in(RIG_VIEWS)
-            for seed in seeds:
-                for ki, kind in enumerate(KINDS):
-                    rng = np.random.default_rng([seed, scene.seed, ki])
-                    q = sample_query(objs, vocab, phrasing, rng, kind=kind)
-                    if q is None:
-                        continue
-                    for vi, var in enumerate(evaluator.variants):
-                        for gname in geos:
-                            if gname != "calibrated" and (
-                                not var.posefree or kind not in ("class", "color_class", "absent")
-                            ):
-                                continue
-                            try:
-                                res = evaluator.run(var, ctx, gname, q.text)
-                            except GeometryError as e:  # views do not overlap enough
-                                pf_errors.append(f"{type(e).__name__}: {e}"[:120])
-                                geos.remove(gname)
-                                continue
-                            if vi == 0 and gname == "calibrated":
-                                times.append(res.timings_s["total"])
-                            recs.setdefault((var.name, seed, gname), []).append(
-                                score_query(ctx, q, res, gname, held)
-                            )
-            i += 1
-            bar.update(1)
-        if i >= n_scenes:
-            break
-    bar.close()
+    for scene in tqdm(
+        islice(store.iter_scenes(), n_scenes), total=n_scenes, unit="scene", disable=not progress
+    ):
+        ctx = SceneContext(scene, posefree=i < posefree_scenes)
+        geos = list(ctx.captures)
+        if "posefree" in geos:
+            pf_tried += 1
+        objs = scene.objects_in(RIG_VIEWS)
+        for seed in seeds:
+            for ki, kind in enumerate(KINDS):
+                rng = np.random.default_rng([seed, scene.seed, ki])
+                q = sample_query(objs, vocab, phrasing, rng, kind=kind)
+                if q is None:
+                    continue
+                for vi, var in enumerate(evaluator.variants):
+                    for gname in list(geos):
+                        if gname != "calibrated" and (
+                            not var.posefree or kind not in ("class", "color_class", "absent")
+                        ):
+                            continue
+                        try:
+                            res = evaluator.run(var, ctx, gname, q.text)
+                        except GeometryError as e:  # views do not overlap enough
+                            pf_errors.append(f"{type(e).__name__}: {e}"[:120])
+                            geos.remove(gname)
+                            continue
+                        if vi == 0 and gname == "calibrated":
+                            times.append(res.timings_s["total"])
+                        recs.setdefault((var.name, seed, gname), []).append(
+                            score_query(ctx, q, res, gname, held)
+                        )
+        i += 1
     out: dict = {
         "scenes": i,
         "seeds": list(seeds),

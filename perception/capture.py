@@ -96,6 +96,22 @@ class Capture:
     def __iter__(self) -> Iterator[View]:
         return iter(self.views)
 
+    def content_key(self) -> str:
+        """A digest of every view's name, pixels, depth and calibration: equal captures (the
+        same content, not the same object) share it, so per-capture work can be cached."""
+        import hashlib
+
+        h = hashlib.blake2b(digest_size=16)
+        for v in self.views:
+            h.update(v.name.encode())
+            h.update(np.ascontiguousarray(v.rgb).tobytes())
+            if v.depth_m is not None:
+                h.update(np.ascontiguousarray(v.depth_m).tobytes())
+            for m in (v.K, v.T_world_cam):
+                if m is not None:
+                    h.update(np.ascontiguousarray(m, dtype=np.float64).tobytes())
+        return h.hexdigest()
+
     def __getitem__(self, i: int) -> View:
         return self.views[i]
 

@@ -8,7 +8,6 @@ text-independent is cached per capture, so a second query costs only conditionin
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,19 +81,6 @@ class _Decision(NamedTuple):
     reason: str = ""
 
 
-def _capture_key(capture: Capture) -> str:
-    h = hashlib.blake2b(digest_size=16)
-    for v in capture.views:
-        h.update(v.name.encode())
-        h.update(np.ascontiguousarray(v.rgb).tobytes())
-        if v.depth_m is not None:
-            h.update(np.ascontiguousarray(v.depth_m).tobytes())
-        for m in (v.K, v.T_world_cam):
-            if m is not None:
-                h.update(np.ascontiguousarray(m, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
 @dataclass
 class _CaptureState:
     key: str
@@ -142,7 +128,7 @@ class Localizer:
 
     def set_capture(self, capture: Capture) -> _CaptureState:
         """Run everything text-independent for ``capture`` once (cached by content)."""
-        key = _capture_key(capture)
+        key = capture.content_key()
         if self._state is not None and self._state.key == key:
             return self._state
         import torch
@@ -308,7 +294,7 @@ class Localizer:
 
         t_start = time.perf_counter()
         parsed = parse_query(text)  # raises a clear QueryError on empty/absurd/long text
-        fresh = self._state is None or self._state.key != _capture_key(capture)
+        fresh = self._state is None or self._state.key != capture.content_key()
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if fresh else {}
         targets, presence, probs = self._propose(

@@ -31,11 +31,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sim.episodes.grasp_points import grasp_shape, object_points, obstacle_points
+
 GEOMETRIES = ("calibrated", "posefree")
 ABLATIONS = ("no_gasa", "no_pe", "neither", "rbf", "cross_view")
 MODES = ("trianguLang", "oracle", "gt_masks", "gasa", *ABLATIONS, "backbone_alone")
-TABLE_POINT_Z_M = 0.004  # scene points below this height [m] are the table top
-OBSTACLE_RADIUS_M = 0.25  # scene points this close (plan view) to the target may block a finger
 
 
 class PerceptionModeError(ValueError):
@@ -168,9 +168,9 @@ class GTMasksMode:
         vc = best.view_centroids_m[int(np.argmax(best.view_scores))]
         cv = None if vc is None else _apply(T, vc)
         ext = np.asarray(best.extent_m, float)
-        pts = _object_points(_apply(T, pts_w[o.masks & geo.valid]), c, ext)
-        obstacles = _obstacle_points(_apply(T, allp), pts, c, ext)
-        gp, axis, gext, gxy = _grasp_shape(pts, o.class_hint, ext)
+        pts = object_points(_apply(T, pts_w[o.masks & geo.valid]), c, ext)
+        obstacles = obstacle_points(_apply(T, allp), pts, c, ext)
+        gp, axis, gext, gxy = grasp_shape(pts, o.class_hint, ext)
         gc = None if gxy is None else np.array([gxy[0], gxy[1], c[2]])
         detail = dict(
             o.detail, extent_m=_list(ext), grasp_extent_m=_list(gext), n_instances=len(inst)
@@ -246,10 +246,10 @@ class LocalizerMode:
         sel = res.masks & geo.valid
         pts = _apply(T, np.asarray(geo.points_world)[sel])
         ext = None if res.extent_m is None else np.asarray(res.extent_m, float)
-        pts = _object_points(pts, c, ext)
-        obstacles = _obstacle_points(pts_all, pts, c, ext)
+        pts = object_points(pts, c, ext)
+        obstacles = obstacle_points(pts_all, pts, c, ext)
         hint = _class_hint(res.parsed.target_phrase)
-        gp, axis, gext, gxy = _grasp_shape(pts, hint, ext)
+        gp, axis, gext, gxy = grasp_shape(pts, hint, ext)
         gc = None if gxy is None else np.array([gxy[0], gxy[1], c[2]])
         detail["grasp_shape"] = {"axis_xy": _list(axis), "extent_m": _list(gext)}
         return Perceived(
@@ -281,59 +281,6 @@ def _frame_to_base(frame: str, capture) -> np.ndarray:
 def _apply(T: np.ndarray, p) -> np.ndarray:
     p = np.asarray(p, float)
     return p @ T[:3, :3].T + T[:3, 3]
-
-
-RIM_CLASSES = ("bowl", "plate")  # grasped by the rim: pick finds the rim in the points
-
-
-def _grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
-    """(object_points_m, principal_axis_xy, extent_m, center_xy) for pick. Rim classes get the
-    points; body classes the minimum-area plan-view rectangle of the points (axis along its
-    long side, extent = (length, width, top height), its centre): a point-cloud PCA is biased
-    by where the views happen to sample the sides (a box seen from four sides looks square to
-    it), and the rectangle's centre is where the fingers must close even where the fused
-    centroid leans toward the better-seen side."""
-    if pts is None or len(pts) < 3:
-        return None, None, None, None
-    if class_hint in RIM_CLASSES:
-        return pts, None, None if ext is None else tuple(float(v) for v in ext), None
-    import cv2
-
-    xy = np.ascontiguousarray(pts[:, :2], dtype=np.float32)
-    (cx, cy), (w, h), angle = cv2.minAreaRect(xy)
-    a = np.deg2rad(angle)
-    axis = np.array([np.cos(a), np.sin(a)])
-    length, width = (w, h) if w >= h else (h, w)
-    if h > w:
-        axis = np.array([-axis[1], axis[0]])
-    top = float(np.percentile(pts[:, 2], 99.0))
-    return None, axis, (float(length), float(width), top), np.array([cx, cy], float)
-
-
-def _object_points(pts: np.ndarray, c: np.ndarray, ext, margin_m: float = 0.02) -> np.ndarray:
-    """Mask points that belong to the object: above the table top (mask edges bleed onto the
-    table) and within the circle around the centroid that holds its robust extent (the
-    extent's axes are the support plane's, not base x/y), grown by margin_m [m]."""
-    keep = pts[:, 2] > TABLE_POINT_Z_M
-    if ext is not None:
-        r = 0.5 * float(np.hypot(ext[0], ext[1])) + margin_m
-        keep &= np.linalg.norm(pts[:, :2] - c[:2], axis=1) <= r
-    return pts[keep]
-
-
-def _obstacle_points(all_m, target_m, c, ext, n_max: int = 600) -> np.ndarray | None:
-    """Plan-view points of whatever stands near the target (other objects), from the scene
-    points: above the table, within OBSTACLE_RADIUS_M of the target, outside its footprint."""
-    if len(all_m) == 0:
-        return None
-    r_target = 0.5 * float(np.hypot(ext[0], ext[1])) if ext is not None else 0.04
-    d = np.linalg.norm(all_m[:, :2] - c[:2], axis=1)
-    keep = (all_m[:, 2] > 0.01) & (all_m[:, 2] < 0.35) & (d > r_target + 0.012)
-    keep &= d < OBSTACLE_RADIUS_M
-    P = all_m[keep, :2]
-    if len(P) > n_max:
-        P = P[np.random.default_rng(0).choice(len(P), n_max, replace=False)]
-    return P if len(P) else None
 
 
 def _list(x):

@@ -165,3 +165,18 @@ def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
     seen_in["views"] = (0,)  # seen by one view of two: consensus 0.5 < 0.7
     single = loc.locate(cap, "the box")
     assert single.status == "not_found" and single.presence_prob == pytest.approx(0.5, abs=0.02)
+
+
+def test_capture_content_key_follows_content_not_identity():
+    import dataclasses
+
+    a, b = _capture(seed=3), _capture(seed=3)
+    assert a is not b and a.content_key() == b.content_key()
+    rgb = a.views[1].rgb.copy()
+    rgb[0, 0, 0] ^= 1  # one pixel, one bit
+    changed = Capture((a.views[0], dataclasses.replace(a.views[1], rgb=rgb), a.views[2]))
+    assert changed.content_key() != a.content_key()
+    T = a.views[2].T_world_cam.copy()
+    T[0, 3] += 1e-6  # a pose differing by a micrometre is another capture
+    moved = Capture((*a.views[:2], dataclasses.replace(a.views[2], T_world_cam=T)))
+    assert moved.content_key() != a.content_key()

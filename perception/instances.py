@@ -28,7 +28,9 @@ class InstanceConfig:
     score is below this fraction of the best one's are dropped before selection (a qualifier
     must not pick a detection that only one view makes); depth_gap_m: a backbone's semantic
     blob is cut where neighbouring pixels lie farther apart than this in 3D (split_by_depth),
-    0 disables [m]."""
+    0 disables [m]; min_views: a consensus score divides by at least this many views (with
+    cameras it divides by the views that could see the object), so one view alone, however
+    confident, is never full evidence."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -39,6 +41,7 @@ class InstanceConfig:
     touch_fraction: float = 0.1
     min_relative_score: float = 0.5
     depth_gap_m: float = 0.02
+    min_views: int = 2
 
     def __post_init__(self) -> None:
         for name in ("score_threshold", "mask_threshold", "duplicate_iou", "min_relative_score"):
@@ -46,6 +49,8 @@ class InstanceConfig:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
         if self.depth_gap_m < 0:
             raise ValueError("InstanceConfig.depth_gap_m must be >= 0")
+        if self.min_views < 1:
+            raise ValueError("InstanceConfig.min_views must be >= 1")
         if self.merge_radius_m <= 0 or self.min_pixels < 1:
             raise ValueError("InstanceConfig.merge_radius_m must be > 0 and min_pixels >= 1")
 
@@ -69,6 +74,39 @@ def _touching(a: np.ndarray, b: np.ndarray, touch_m: float) -> float:
     return float(np.mean(np.isfinite(d)))
 
 
+def sees(
+    cloud_m: np.ndarray,
+    center_m: np.ndarray,
+    extent_m: np.ndarray,
+    K: np.ndarray,
+    T_world_cam: np.ndarray,
+    points_m: np.ndarray,
+    valid: np.ndarray,
+    n_samples: int = 32,
+    min_fraction: float = 0.5,
+) -> bool:
+    """Whether a view could see an object other views found: of ``n_samples`` of its points
+    (cloud_m (M, 3) [m]), at least ``min_fraction`` project into the image onto a valid pixel
+    whose own 3D point (points_m (H, W, 3), valid (H, W)) lies on the object's bounding sphere
+    (centre_m, radius half the extent + 1 cm). A pixel on the object's far side still lands on
+    it; a pixel out of frame or on something in front does not, so a view that cannot see the
+    object casts no vote against it."""
+    H, W = valid.shape
+    sub = cloud_m[:: max(1, len(cloud_m) // n_samples)][:n_samples]
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    p_cam = (sub - t) @ R  # R^T (p - t), row vectors
+    z = p_cam[:, 2]
+    front = z > 1e-3
+    uv = (p_cam[front] / z[front, None]) @ K.T
+    col, row = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
+    inside = (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    col, row = col[inside], row[inside]
+    ok = valid[row, col]
+    r = 0.5 * float(np.linalg.norm(extent_m)) + 0.01
+    hit = ok & (np.linalg.norm(points_m[row, col] - center_m, axis=1) <= r)
+    return bool(hit.sum() >= min_fraction * len(sub))
+
+
 def build_instances(
     probs: np.ndarray,
     scores: np.ndarray,
@@ -76,11 +114,15 @@ def build_instances(
     valid: np.ndarray,
     plane: Plane | None,
     config: InstanceConfig = InstanceConfig(),
+    K: np.ndarray | None = None,
+    T_world_cam: np.ndarray | None = None,
 ) -> list[Instance]:
     """Merge per-view query masks into 3D instances, best score first.
 
     probs: (N, Q, H, W) mask probabilities; scores: (N, Q) confidences in [0, 1];
-    points: (N, H, W, 3) [m] in one frame; valid: (N, H, W) bool; plane: support plane or None.
+    points: (N, H, W, 3) [m] in one frame; valid: (N, H, W) bool; plane: support plane or None;
+    K (N, 3, 3) / T_world_cam (N, 4, 4) in the points' frame, optional: with them an instance's
+    consensus counts only the views that could see it (``seeing_views``), else all N views.
     """
     N, Q, H, W = probs.shape
     if scores.shape != (N, Q) or points.shape != (N, H, W, 3) or valid.shape != (N, H, W):
@@ -140,21 +182,33 @@ def build_instances(
             view_c[m.view] = view_centroid(w, points[m.view], valid[m.view])
             view_s[m.view] = m.score
             chunks.append(points[m.view][m.mask])
-        est = fused_centroid(np.concatenate(chunks), plane)
+        cloud = np.concatenate(chunks)
+        est = fused_centroid(cloud, plane)
         if est is None:
             continue
+        members = {m.view for m in g}
+        if K is not None and T_world_cam is not None:
+            c, ext = est.center_m, est.extent_m
+            seeing = members | {
+                v
+                for v in set(range(N)) - members
+                if sees(cloud, c, ext, K[v], T_world_cam[v], points[v], valid[v])
+            }
+        else:
+            seeing = set(range(N))
         out.append(
             Instance(
                 center_m=est.center_m,
                 skin_mean_m=est.skin_mean_m,
                 extent_m=est.extent_m,
-                # multi-view consensus: an object seen confidently in every view outranks a
-                # one-view false positive (0 for views without a member)
-                score=float(sum(m.score for m in g) / N),
+                # multi-view consensus: an object seen confidently in every view that could
+                # see it outranks a one-view false positive (0 for those without a member)
+                score=float(sum(m.score for m in g) / max(len(seeing), config.min_views)),
                 members=tuple((m.view, m.query) for m in g),
                 n_pixels=int(sum(m.mask.sum() for m in g)),
                 view_centroids_m=tuple(view_c),
                 view_scores=tuple(view_s),
+                seeing_views=tuple(sorted(seeing)),
             )
         )
     out.sort(key=lambda i: -i.score)

@@ -214,6 +214,8 @@ class Localizer:
             geo.valid,
             state.plane,
             self.config.instances,
+            np.asarray(geo.K),
+            np.asarray(geo.T_world_cam),
         )
         if self.decoder is None:
             presence = self._backbone_presence(out, inst)

@@ -20,7 +20,8 @@ class Instance:
     visible points; extent_m: (3,) robust extent [m]; score: multi-view consensus in [0, 1]
     (mean over the capture's views of the member confidence, 0 where no member);
     members: (view index, query index) pairs; n_pixels: mask pixels over all member views;
-    view_centroids_m: per view, the paper's mask-weighted centroid or None where unseen.
+    view_centroids_m: per view, the paper's mask-weighted centroid or None where unseen;
+    seeing_views: the views whose pixels could see it (its score's denominator).
     """
 
     center_m: np.ndarray
@@ -31,6 +32,7 @@ class Instance:
     n_pixels: int
     view_centroids_m: tuple[np.ndarray | None, ...]
     view_scores: tuple[float, ...]
+    seeing_views: tuple[int, ...] = ()
 
     @property
     def views(self) -> tuple[int, ...]:

@@ -1,6 +1,9 @@
 """Presence calibration of the Localizer without a decoder (the shipped default), on TRAINING
 scenes (never the validation split), through the Localizer itself.
 
+Captures: every scene's 4 rig views, and its 4 free viewpoints (datagen's random cameras,
+closer and narrower, as a wrist camera sees), so the rule holds for fixed and moving cameras
+alike (a consensus over views, say, suits a rig whose views all see the table, not a wrist).
 Rules: ``mask_max`` (calibrate.py: the backbone's most confident pixel) and
 ``instance_consensus`` (the best 3D instance's multi-view consensus score: the mean over views
 of its member confidence, so an object is there when most views see it confidently). Queries
@@ -35,8 +38,16 @@ def localizer_presence_values(loc, capture, phrase: str) -> dict[str, float]:
     }
 
 
+FREE_VIEWS = (4, 5, 6, 7)  # datagen's random viewpoints after the 4 rig cameras
+
+
 def calibrate_backbone_presence(
-    backbone, data_root, n_scenes: int = 150, seeds=(0, 1, 2), progress: bool = False
+    backbone,
+    data_root,
+    n_scenes: int = 150,
+    seeds=(0, 1, 2),
+    progress: bool = False,
+    view_sets=None,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases)."""
@@ -46,7 +57,7 @@ def calibrate_backbone_presence(
     from perception.localizer import Localizer, LocalizerConfig
     from perception.spatial.parser import parse_query
     from perception.training.data import ShardStore
-    from perception.training.eval_query import RIG_VIEWS, SceneContext
+    from perception.training.eval_query import RIG_VIEWS, scene_capture
     from perception.training.queries import KINDS, sample_query
     from perception.training.vocab import load_vocabulary
 
@@ -57,11 +68,12 @@ def calibrate_backbone_presence(
     y: list[bool] = []
     scenes = islice(store.iter_scenes(), n_scenes)
     for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):
-        capture = SceneContext(scene, posefree=False).captures["calibrated"]
-        objs = scene.objects_in(RIG_VIEWS)
-        for seed in seeds:
+        sets = view_sets or (RIG_VIEWS, FREE_VIEWS)
+        for views, seed in ((vs, s) for vs in sets if max(vs) < scene.rgb.shape[0] for s in seeds):
+            capture = scene_capture(scene, views)
+            objs = scene.objects_in(views)
             for ki, kind in enumerate(KINDS):
-                rng = np.random.default_rng([seed, scene.seed, ki, 99])
+                rng = np.random.default_rng([seed, scene.seed, ki, 99, views[0]])
                 q = sample_query(objs, vocab, "train", rng, kind=kind)
                 if q is None:
                     continue

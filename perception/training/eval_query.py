@@ -30,6 +30,22 @@ class Variant:
     posefree: bool = False
 
 
+def scene_capture(scene, views, with_poses: bool = True) -> Capture:
+    """A datagen scene's ``views`` as a capture (names "v<i>"; poses withheld if asked)."""
+    return Capture(
+        tuple(
+            View(
+                f"v{i}",
+                scene.rgb[i],
+                scene.depth_m[i],
+                scene.K[i],
+                scene.T_world_cam[i] if with_poses else None,
+            )
+            for i in views
+        )
+    )
+
+
 class SceneContext:
     """One val scene's rig views as captures, and the GT object centres in each frame [m]."""
 
@@ -39,23 +55,11 @@ class SceneContext:
         self.hw = scene.rgb.shape[1:3]
         self.gt_masks = scene.mask[v]
 
-        def views(with_pose: bool):
-            return tuple(
-                View(
-                    f"v{i}",
-                    scene.rgb[i],
-                    scene.depth_m[i],
-                    scene.K[i],
-                    scene.T_world_cam[i] if with_pose else None,
-                )
-                for i in v
-            )
-
-        self.captures = {"calibrated": Capture(views(True))}
+        self.captures = {"calibrated": scene_capture(scene, v)}
         c = scene.objects.center_m
         self.centres_m = {"calibrated": c}
         if posefree:
-            self.captures["posefree"] = Capture(views(False))
+            self.captures["posefree"] = scene_capture(scene, v, with_poses=False)
             T0 = scene.T_world_cam[v[0]]  # the pose-free frame is view 0's camera
             self.centres_m["posefree"] = (c - T0[:3, 3]) @ T0[:3, :3]
 

@@ -156,3 +156,52 @@ def test_split_by_depth_rejoins_a_hollow_whose_inside_meets_its_rim_on_one_side(
     blob = h > 0
     pieces = split_by_depth(blob, _points(h, rays), np.ones_like(blob))
     assert len(pieces) == 1 and (pieces[0] == blob).all()
+
+
+def test_a_view_sees_an_object_only_in_frame_and_unoccluded():
+    from perception.instances import sees
+
+    rays = _depth_scene()
+    yy, xx = np.mgrid[0:40, 0:40]
+    on_obj = np.hypot(yy - 20, xx - 20) < 5
+    h = np.where(on_obj, 0.05, 0.0)
+    pts = _points(h, rays)
+    K = np.array([[60.0, 0, 20], [0, 60.0, 20], [0, 0, 1]])
+    # world = camera frame here, with depth along z: the object's top at z = 0.95
+    pts_cam = np.stack([pts[..., 0], pts[..., 1], 1.0 - pts[..., 2]], -1)
+    cloud = pts_cam[on_obj]
+    centre, ext = cloud.mean(0) + [0, 0, 0.02], np.array([0.16, 0.16, 0.05])
+    T = np.eye(4)
+    valid = np.ones((40, 40), bool)
+    assert sees(cloud, centre, ext, K, T, pts_cam, valid)
+    away = T.copy()
+    away[0, 3] = 2.0  # the camera 2 m to the side: the object is out of frame
+    assert not sees(cloud, centre, ext, K, away, pts_cam, valid)
+    hidden = pts_cam.copy()
+    hidden[on_obj, 2] = 0.4  # something 55 cm in front of it covers it
+    assert not sees(cloud, centre, ext, K, T, hidden, valid)
+    assert not sees(cloud, centre, ext, K, T, pts_cam, np.zeros_like(valid))  # no depth
+
+
+def test_consensus_counts_only_the_views_that_could_see_the_object():
+    from perception.instances import InstanceConfig, build_instances
+
+    rays = _depth_scene()
+    yy, xx = np.mgrid[0:40, 0:40]
+    on_obj = np.hypot(yy - 20, xx - 20) < 5
+    h = np.where(on_obj, 0.05, 0.0)
+    p = _points(h, rays)
+    pts_cam = np.stack([p[..., 0], p[..., 1], 1.0 - p[..., 2]], -1)
+    K = np.repeat(np.array([[[60.0, 0, 20], [0, 60.0, 20], [0, 0, 1]]]), 3, 0)
+    T = np.repeat(np.eye(4)[None], 3, 0)
+    T[2, 0, 3] = 2.0  # view 2 looks elsewhere (its points are shifted with it)
+    points = np.stack([pts_cam, pts_cam, pts_cam + [2.0, 0, 0]])
+    valid = np.ones((3, 40, 40), bool)
+    probs = np.zeros((3, 1, 40, 40), np.float32)
+    probs[0, 0][on_obj] = 0.95  # found in view 0 only; view 1 sees it, view 2 cannot
+    scores = np.array([[0.9], [0.0], [0.0]])
+    inst = build_instances(probs, scores, points, valid, None, InstanceConfig(), K, T)
+    assert len(inst) == 1 and inst[0].seeing_views == (0, 1)
+    assert inst[0].score == pytest.approx(0.9 / 2)
+    blind = build_instances(probs, scores, points, valid, None, InstanceConfig())
+    assert blind[0].score == pytest.approx(0.9 / 3)  # without cameras: all views vote

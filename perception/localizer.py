@@ -317,7 +317,13 @@ class Localizer:
     def _decide(self, parsed, targets, refs, presence) -> _Decision:
         thr = self.presence_threshold
         if presence < thr or not targets:
-            why = f"presence {presence:.2f} < {thr}" if presence < thr else "no confident mask"
+            owner = self.decoder if self.decoder is not None else self.backbone
+            rule = getattr(owner, "presence_rule", None) or "presence head"
+            why = (
+                f"presence {presence:.2f} < {thr:.3f}, {rule}"
+                if presence < thr
+                else "no confident mask"
+            )
             return _Decision(NOT_FOUND, f"no {parsed.target_phrase!r} found ({why})", reason=why)
         if parsed.relation is not None and not refs:
             msg = f"reference {parsed.reference_phrase!r} not found"

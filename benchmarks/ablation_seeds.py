@@ -1,9 +1,10 @@
-"""Training-seed noise of the decoder ablations: groups the variants of an eval-perception
-``metrics.json`` by name, with ``NAME_sK`` the same ablation trained with seed K (plain ``NAME``
-is the default seed), and prints mean ± std over training seeds of the per-variant means
-(each already a mean over query seeds) for the main metrics.
+"""Training-seed noise of the decoder ablations. Groups the variants of eval-perception
+``metrics.json`` files (of one protocol; a variant in several files counts once) by name, with
+``NAME_sK`` the same ablation trained with seed K (plain ``NAME`` is the default seed), and
+prints mean ± std over training seeds of the per-variant means (each already a mean over query
+seeds) for the main metrics.
 
-    .venv/bin/python benchmarks/ablation_seeds.py runs/evals/abl_train/metrics.json
+    .venv/bin/python benchmarks/ablation_seeds.py runs/evals/abl_train/metrics.json [MORE.json]
 """
 
 from __future__ import annotations
@@ -17,8 +18,11 @@ import numpy as np
 KEYS = ("miou", "grounding", "grounding_qualifier", "grounding_relation", "false_rejection")
 
 
-def main(path: str) -> None:
-    variants = json.load(open(path))["variants"]
+def main(paths: list[str]) -> None:
+    variants: dict = {}
+    for path in paths:
+        for name, geos in json.load(open(path))["variants"].items():
+            variants.setdefault(name, geos)
     groups: dict[str, list[dict]] = {}
     for name, geos in variants.items():
         groups.setdefault(re.sub(r"_s\d+$", "", name), []).append(geos["calibrated"]["mean"])
@@ -34,4 +38,4 @@ def main(path: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1:])

@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test lint venv sysdeps clean train
+.PHONY: demo test lint venv sysdeps clean train ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -42,6 +42,27 @@ train: $(STAMP)
 	$(BIN)/triangulang datagen --scenes 2400 --views 8 --seed 0 --out data/train --workers 2
 	$(BIN)/triangulang datagen --scenes 300 --views 8 --seed 1000000 --out data/val --workers 2
 	$(BIN)/triangulang train --config perception/training/configs/sim.yaml --resume
+
+# Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
+# `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).
+ABL := full: no_gasa:kernel=none no_pe:world_pe=false neither:kernel=none,world_pe=false \
+       rbf:kernel=rbf cross_view:mode=cross_view
+ablations: $(STAMP)
+	for a in $(ABL); do n=$${a%%:*}; sets=$$(echo $${a#*:} | tr , ' '); \
+	  for s in 1 2 3; do out=runs/abl/$$n; [ $$s = 1 ] || out=$${out}_s$$s; \
+	    [ -f $$out/decoder/gasa_decoder.pt ] && continue; \
+	    $(BIN)/triangulang train --config perception/training/configs/ablation.yaml \
+	      --stage decoder --stage calibrate --no-progress --out $$out \
+	      $$(for kv in $$sets; do echo --decoder-set $$kv; done) --decoder-train-set seed=$$s; \
+	  done; done
+
+# The issue-5 tables, both phrasings, every trained ablation side by side (runs/eval_*/).
+eval: $(STAMP)
+	for p in train val; do $(BIN)/triangulang eval-perception --split val --phrasing $$p \
+	  --out runs/eval_$$p --scenes 100 --seeds 0 1 2 --posefree-scenes 30 \
+	  $$(for d in runs/abl/*/decoder/gasa_decoder.pt; do n=$${d#runs/abl/}; \
+	     echo --ablation abl_$${n%%/*}=$$d; done); \
+	  $(BIN)/python benchmarks/ablation_seeds.py runs/eval_$$p/metrics.json; done
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -21,7 +21,6 @@ from perception.training.decoder_task import build_inputs, uses_pixel_pos
 from perception.training.queries import sample_query
 
 MASK_LOGIT_SCALE = 0.125
-BACKBONE_RULES = ("backbone_max", "mask_max")  # rules that need no decoder
 
 RULES = (
     "presence_mean",

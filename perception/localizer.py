@@ -36,8 +36,8 @@ class LocalizerConfig:
     """backbone / geometry: registry names; *_checkpoint: local paths (None = shipped default
     if present, else random init); decoder: 'gasa' or 'none' (backbone alone, the "SAM3 alone"
     row; the shipped default, see DEFAULT_DECODER); presence_threshold: below it the object is
-    absent (None: the rule and threshold calibrated into the decoder, or without one the
-    backbone, checkpoint, else 0.5 on the presence head);
+    absent (None: the threshold calibrated into the decoder's checkpoint, or without a decoder
+    into the backbone's, else 0.5 on the presence head);
     ambiguity_margin: a runner-up instance within this score of the best makes a plain query
     ambiguous."""
 
@@ -87,6 +87,7 @@ class _CaptureState:
     geometry: object
     image_feats: object
     plane: Plane | None
+    points_m: np.ndarray  # (N, H, W, 3) geometry points with NaN as 0 [m]
     positions: object = None  # (1, N, L, 3) torch
     position_valid: object = None
     position_encoding: object = None
@@ -146,7 +147,7 @@ class Localizer:
         rng = np.random.default_rng(self.config.seed)
         sub = pts[rng.choice(len(pts), min(len(pts), 6000), replace=False)] if len(pts) else pts
         plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
-        state = _CaptureState(key, geo, feats, plane)
+        state = _CaptureState(key, geo, feats, plane, np.nan_to_num(geo.points_world, nan=0.0))
         if self.decoder is not None:
             from perception.modeling.world_pe import token_positions
 
@@ -156,7 +157,7 @@ class Localizer:
             pos, ok = token_positions(depth, K, T, feats.grid_hw)
             state.positions, state.position_valid = pos, ok
             # full-resolution points for decoders with positional pixel channels
-            state.pixel_points = torch.from_numpy(np.nan_to_num(geo.points_world, nan=0.0))
+            state.pixel_points = torch.from_numpy(state.points_m)
             state.pixel_valid = torch.from_numpy(geo.valid)
         t3 = time.perf_counter()
         state.timings_s = {"geometry": t1 - t0, "image_encoder": t2 - t1, "positions": t3 - t2}
@@ -195,8 +196,7 @@ class Localizer:
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
         probs = probs.numpy()
-        geo = state.geometry
-        pts = np.nan_to_num(geo.points_world, nan=0.0)
+        geo, pts = state.geometry, state.points_m
         if scores is None:  # instances are the semantic mask's connected components
             view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
             ic = self.config.instances
@@ -253,8 +253,12 @@ class Localizer:
     def presence_threshold(self) -> float:
         if self.config.presence_threshold is not None:
             return self.config.presence_threshold
-        owner = self.decoder if self.decoder is not None else self.backbone
-        return float(getattr(owner, "presence_threshold", 0.5))
+        return float(getattr(self._presence_owner, "presence_threshold", 0.5))
+
+    @property
+    def _presence_owner(self):
+        """The part whose calibrated presence rule applies: the decoder, else the backbone."""
+        return self.decoder if self.decoder is not None else self.backbone
 
     def _pixel_inputs(self, state: _CaptureState, out):
         """The decoder's pixel embeddings: the backbone's, plus (when the decoder was trained
@@ -296,9 +300,9 @@ class Localizer:
 
         t_start = time.perf_counter()
         parsed = parse_query(text)  # raises a clear QueryError on empty/absurd/long text
-        fresh = self._state is None or self._state.key != capture.content_key()
+        before = self._state
         state = self.set_capture(capture)
-        timings = dict(state.timings_s) if fresh else {}
+        timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
         targets, presence, probs = self._propose(
             state, parsed.target_phrase, parsed.qualifier_index, timings
         )
@@ -317,8 +321,7 @@ class Localizer:
     def _decide(self, parsed, targets, refs, presence) -> _Decision:
         thr = self.presence_threshold
         if presence < thr or not targets:
-            owner = self.decoder if self.decoder is not None else self.backbone
-            rule = getattr(owner, "presence_rule", None) or "presence head"
+            rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
             why = (
                 f"presence {presence:.2f} < {thr:.3f}, {rule}"
                 if presence < thr

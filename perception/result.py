@@ -18,7 +18,8 @@ class Instance:
 
     center_m: (3,) fused centre (near-surface corrected) [m]; skin_mean_m: (3,) mean of the
     visible points; extent_m: (3,) robust extent [m]; score: multi-view consensus in [0, 1]
-    (mean over the capture's views of the member confidence, 0 where no member);
+    (member confidences summed over views and divided by the views that could see it, or by
+    all views without cameras; at least InstanceConfig.min_views);
     members: (view index, query index) pairs; n_pixels: mask pixels over all member views;
     view_centroids_m: per view, the paper's mask-weighted centroid or None where unseen;
     seeing_views: the views whose pixels could see it (its score's denominator).

@@ -85,6 +85,14 @@ def fit_rules(vals: dict, y: np.ndarray, half: np.ndarray, margin: bool = False)
     return res
 
 
+def best_rule(res: dict) -> dict:
+    """fit_rules' result -> {"rule", "threshold", "heldout_balanced_acc", "rules"}: the rule of
+    best held-out balanced accuracy."""
+    best = max(res, key=lambda r: res[r][1])
+    return {"rule": best, "threshold": res[best][0], "heldout_balanced_acc": res[best][1],
+            "rules": res}  # fmt: skip
+
+
 @torch.no_grad()
 def calibrate_presence(
     decoder, net, cache, text_cache, vocab, n: int = 256, seed: int = 99, views_used=(0, 1, 2, 3)
@@ -116,11 +124,4 @@ def calibrate_presence(
                 )
     y = np.array(y)
     half = np.arange(len(y)) % 4 < 2
-    res = fit_rules({r: np.array(vals[r]) for r in RULES}, y, half)
-    best = max(RULES, key=lambda r: res[r][1])
-    return {
-        "rule": best,
-        "threshold": res[best][0],
-        "heldout_balanced_acc": res[best][1],
-        "rules": res,
-    }
+    return best_rule(fit_rules({r: np.array(vals[r]) for r in RULES}, y, half))

@@ -21,7 +21,7 @@ from itertools import islice
 import numpy as np
 
 from perception.localizer import INSTANCE_CONSENSUS
-from perception.training.calibrate import fit_rules, presence_value
+from perception.training.calibrate import best_rule, fit_rules, presence_value
 
 LOCALIZER_RULES = ("mask_max", INSTANCE_CONSENSUS)
 
@@ -96,12 +96,4 @@ def calibrate_backbone_presence(
                 f"{int(ya.sum())} present, {int((~ya).sum())} absent: use more scenes"
             )
     res = fit_rules({r: np.array(vals[r]) for r in LOCALIZER_RULES}, ya, half, margin=True)
-    best = max(LOCALIZER_RULES, key=lambda r: res[r][1])
-    return {
-        "rule": best,
-        "threshold": res[best][0],
-        "heldout_balanced_acc": res[best][1],
-        "rules": res,
-        "n_present": int(ya.sum()),
-        "n_absent": int((~ya).sum()),
-    }
+    return {**best_rule(res), "n_present": int(ya.sum()), "n_absent": int((~ya).sum())}

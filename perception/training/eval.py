@@ -60,7 +60,7 @@ def add_arguments(parser) -> None:
         "--posefree-scenes",
         type=int,
         default=30,
-        help="scenes also run with pose-free geometry (full model)",
+        help="scenes also run with pose-free geometry (backbone alone and the full model)",
     )
     parser.add_argument(
         "--phrasing",

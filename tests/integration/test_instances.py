@@ -158,17 +158,21 @@ def test_split_by_depth_rejoins_a_hollow_whose_inside_meets_its_rim_on_one_side(
     assert len(pieces) == 1 and (pieces[0] == blob).all()
 
 
+def _disk_below_camera():
+    """A 5 cm tall disk (radius 5 px) on the table under the ``_depth_scene`` camera, in its
+    camera frame (world = camera: depth along z, the disk's top at z = 0.95 m): (on_obj (H, W)
+    bool, points (H, W, 3) [m], K (3, 3))."""
+    yy, xx = np.mgrid[0:40, 0:40]
+    on_obj = np.hypot(yy - 20, xx - 20) < 5
+    p = _points(np.where(on_obj, 0.05, 0.0), _depth_scene())
+    pts_cam = np.stack([p[..., 0], p[..., 1], 1.0 - p[..., 2]], -1)
+    return on_obj, pts_cam, np.array([[60.0, 0, 20], [0, 60.0, 20], [0, 0, 1]])
+
+
 def test_a_view_sees_an_object_only_in_frame_and_unoccluded():
     from perception.instances import sees
 
-    rays = _depth_scene()
-    yy, xx = np.mgrid[0:40, 0:40]
-    on_obj = np.hypot(yy - 20, xx - 20) < 5
-    h = np.where(on_obj, 0.05, 0.0)
-    pts = _points(h, rays)
-    K = np.array([[60.0, 0, 20], [0, 60.0, 20], [0, 0, 1]])
-    # world = camera frame here, with depth along z: the object's top at z = 0.95
-    pts_cam = np.stack([pts[..., 0], pts[..., 1], 1.0 - pts[..., 2]], -1)
+    on_obj, pts_cam, K = _disk_below_camera()
     cloud = pts_cam[on_obj]
     centre, ext = cloud.mean(0) + [0, 0, 0.02], np.array([0.16, 0.16, 0.05])
     T = np.eye(4)
@@ -186,13 +190,8 @@ def test_a_view_sees_an_object_only_in_frame_and_unoccluded():
 def test_consensus_counts_only_the_views_that_could_see_the_object():
     from perception.instances import InstanceConfig, build_instances
 
-    rays = _depth_scene()
-    yy, xx = np.mgrid[0:40, 0:40]
-    on_obj = np.hypot(yy - 20, xx - 20) < 5
-    h = np.where(on_obj, 0.05, 0.0)
-    p = _points(h, rays)
-    pts_cam = np.stack([p[..., 0], p[..., 1], 1.0 - p[..., 2]], -1)
-    K = np.repeat(np.array([[[60.0, 0, 20], [0, 60.0, 20], [0, 0, 1]]]), 3, 0)
+    on_obj, pts_cam, K1 = _disk_below_camera()
+    K = np.repeat(K1[None], 3, 0)
     T = np.repeat(np.eye(4)[None], 3, 0)
     T[2, 0, 3] = 2.0  # view 2 looks elsewhere (its points are shifted with it)
     points = np.stack([pts_cam, pts_cam, pts_cam + [2.0, 0, 0]])

@@ -21,20 +21,23 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Headless EGL rendering needs Mesa's libEGL; install it when missing (root) or say what to do.
+# System packages: Mesa's libEGL (headless MuJoCo rendering) and the WordNet database (the
+# perception lexicon, perception/language). Installed when missing (root) or say what to do.
+WORDNET_DB := /usr/share/wordnet/index.noun
 sysdeps:
-	@if ! ldconfig -p | grep -q 'libEGL.so.1'; then \
+	@if ! ldconfig -p | grep -q 'libEGL.so.1' || [ ! -f $(WORDNET_DB) ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    apt-get update -qq && apt-get install -y -qq libegl1 libgl1 libgles2 libegl-mesa0; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      libegl1 libgl1 libgles2 libegl-mesa0 wordnet-base; \
 	  else \
-	    echo "MuJoCo needs libEGL for headless rendering: sudo apt-get install libegl1 libgl1 libegl-mesa0"; exit 1; \
+	    echo "needed: sudo apt-get install libegl1 libgl1 libegl-mesa0 wordnet-base"; exit 1; \
 	  fi; \
 	fi
 
-demo: $(STAMP)
+demo: sysdeps $(STAMP)
 	$(BIN)/triangulang episode --out out/demo
 
-test: $(STAMP)
+test: sysdeps $(STAMP)
 	$(BIN)/python -m pytest -q
 
 # The embedded perception model (issue 5): data, then every training stage (resumable).

@@ -1,11 +1,13 @@
-"""How well the frozen MiniLM text encoder maps each held-out word to its concept.
+"""How each held-out word reaches the sim backbone: through MiniLM alone, or the lexicon.
 
 The validation split names colours and classes with words no training query contains
 (``perception.training.vocab``: the first synonym of every colour and class). The sim backbone
-only ever saw the training words, so a held-out word can work at best when MiniLM puts it
-nearer the right training words than any other concept's. For every held-out word this prints
-its three nearest training words (cosine of the pooled, normalised sentence embeddings) and
-whether the nearest one names the right colour / class, then the counts.
+only ever saw the training words, so without help a held-out word can work at best when MiniLM
+puts it nearer the right training words than any other concept's. For every held-out word this
+prints its three nearest training words (cosine of the pooled, normalised sentence embeddings),
+whether the nearest one names the right colour / class, and what the Localizer's WordNet
+lexicon (``perception.language``, fitted to the trained words only) rewrites it to, then the
+counts of both.
 
     .venv/bin/python benchmarks/held_out_words_check.py
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 import torch
 
 from perception.backbones.text import MiniLMTextEncoder
+from perception.language import Lexicon, WordNet
 from perception.training.vocab import load_vocabulary
 
 
@@ -22,6 +25,7 @@ def main() -> None:
     torch.set_num_threads(1)
     vocab = load_vocabulary()
     enc = MiniLMTextEncoder()
+    lexicon = Lexicon(vocab.trained_words(), WordNet())
     groups = (
         ("colour", vocab.colors, vocab.color_synonyms, vocab.color_words),
         ("class", vocab.classes, vocab.class_synonyms, vocab.class_words),
@@ -30,7 +34,7 @@ def main() -> None:
         # every training word of this kind, with the concept it names
         train = [(w, n) for n in names for w in words_of(n, "train")]
         E = enc.encode([w for w, _ in train]).pooled
-        right = 0
+        right = lex_right = lex_wrong = 0
         for n in names:
             if not synonyms[n]:
                 continue
@@ -42,8 +46,15 @@ def main() -> None:
             pairs = zip(top.values.tolist(), top.indices.tolist(), strict=True)
             near = ", ".join(f"{train[i][0]} {v:.2f}" for v, i in pairs)
             verdict = "ok" if best == n else "WRONG"
-            print(f"{kind:6s} {held!r:12s} -> {n:7s} nearest: {near}  {verdict}")
-        print(f"{kind}: the nearest training word is right for {right} of {len(names)}\n")
+            sub = lexicon.match(held)
+            lex = "unchanged" if sub is None else f"{sub.concept} (via {sub.via!r}, {sub.cost})"
+            lex_right += sub is not None and sub.concept == n
+            lex_wrong += sub is not None and sub.concept != n
+            print(f"{kind:6s} {held!r:12s} -> {n:7s} MiniLM nearest: {near}  {verdict}")
+            print(f"{'':6s} {'':12s}    {'':7s} lexicon: {lex}")
+        print(f"{kind}: MiniLM's nearest training word is right for {right} of {len(names)}")
+        print(f"{kind}: the lexicon maps {lex_right} right, {lex_wrong} wrong, ", end="")
+        print(f"leaves {len(names) - lex_right - lex_wrong} unchanged\n")
 
 
 if __name__ == "__main__":

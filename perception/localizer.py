@@ -17,9 +17,11 @@ import numpy as np
 
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
+from perception.decision import decide
 from perception.instances import InstanceConfig, build_instances, split_components
-from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance, LocateResult
-from perception.spatial.selection import Candidates, SpatialConvention, select
+from perception.language import LEXICON_MODES, Rewrite, build_lexicon
+from perception.result import Instance, LocateResult
+from perception.spatial.selection import SpatialConvention
 
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
 DEFAULT_BACKBONE_CKPT = CHECKPOINT_DIR / "sim_backbone.pt"
@@ -39,7 +41,8 @@ class LocalizerConfig:
     absent (None: the threshold calibrated into the decoder's checkpoint, or without a decoder
     into the backbone's, else 0.5 on the presence head);
     ambiguity_margin: a runner-up instance within this score of the best makes a plain query
-    ambiguous."""
+    ambiguous; lexicon: how words the backbone was not trained on reach it
+    (perception.language.build_lexicon: 'auto' / 'wordnet' map them by WordNet, 'none' not)."""
 
     backbone: str = "sim"
     backbone_checkpoint: str | None = None
@@ -49,6 +52,7 @@ class LocalizerConfig:
     geometry: str = "calibrated"
     presence_threshold: float | None = None
     ambiguity_margin: float = 0.1
+    lexicon: str = "auto"
     instances: InstanceConfig = field(default_factory=InstanceConfig)
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     seed: int = 0
@@ -58,6 +62,8 @@ class LocalizerConfig:
             raise ValueError(f"LocalizerConfig.decoder {self.decoder!r}; allowed: gasa, none")
         if self.presence_threshold is not None and not 0.0 < self.presence_threshold < 1.0:
             raise ValueError("LocalizerConfig.presence_threshold must be in (0, 1) or None")
+        if self.lexicon not in LEXICON_MODES:
+            raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
 
 class Proposal(NamedTuple):
@@ -68,17 +74,6 @@ class Proposal(NamedTuple):
     instances: list[Instance]
     presence: float
     probs: np.ndarray
-
-
-class _Decision(NamedTuple):
-    """The outcome of selection: status (found / not_found / ambiguous), message, the chosen
-    target and reference instance indices, and the selection's reason."""
-
-    status: str
-    message: str
-    index: int | None = None
-    reference_index: int | None = None
-    reason: str = ""
 
 
 @dataclass
@@ -97,13 +92,17 @@ class _CaptureState:
 
 
 class Localizer:
-    """Built from parts (injected) or from a LocalizerConfig with ``Localizer.from_config``."""
+    """Built from parts (injected) or from a LocalizerConfig with ``Localizer.from_config``.
+    lexicon: rewrites object phrases into the backbone's trained words (None: as they are)."""
 
-    def __init__(self, backbone, decoder, geometry, config: LocalizerConfig = LocalizerConfig()):
+    def __init__(
+        self, backbone, decoder, geometry, config: LocalizerConfig = LocalizerConfig(), lexicon=None
+    ):
         self.backbone = backbone
         self.decoder = decoder
         self.geometry = geometry
         self.config = config
+        self.lexicon = lexicon
         self._state: _CaptureState | None = None
 
     @classmethod
@@ -123,7 +122,8 @@ class Localizer:
             if ckpt is None and DEFAULT_DECODER_CKPT.exists():
                 ckpt = str(DEFAULT_DECODER_CKPT)
             decoder = load_decoder(ckpt, config.decoder_config, config.seed)
-        return cls(backbone, decoder, build_provider(config.geometry), config)
+        lexicon = build_lexicon(backbone.vocabulary, config.lexicon)
+        return cls(backbone, decoder, build_provider(config.geometry), config, lexicon)
 
     # ---- per-capture cache -------------------------------------------------------------
 
@@ -172,7 +172,7 @@ class Localizer:
         import torch.nn.functional as F
 
         t0 = time.perf_counter()
-        text = self.backbone.encode_text(phrase).select(0)
+        text = self.backbone.encode_text(self.rewrite(phrase).phrase).select(0)
         out = self.backbone.condition(state.image_feats, text)
         t1 = time.perf_counter()
         H, W = state.geometry.hw
@@ -288,6 +288,10 @@ class Localizer:
 
     # ---- public -------------------------------------------------------------------------
 
+    def rewrite(self, phrase: str) -> Rewrite:
+        """The phrase the backbone gets: unseen words mapped by the lexicon, if any."""
+        return self.lexicon.rewrite(phrase) if self.lexicon is not None else Rewrite(phrase, ())
+
     def propose(self, capture: Capture, phrase: str, qualifier_index: int = 0) -> Proposal:
         """One object phrase (no spatial words) -> its instances and presence, no selection."""
         state = self.set_capture(capture)
@@ -312,52 +316,15 @@ class Localizer:
             if ref_presence < self.presence_threshold:
                 refs = []
         t0 = time.perf_counter()
-        decision = self._decide(parsed, targets, refs, presence)
+        rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
+        decision = decide(
+            parsed, targets, refs, presence, self.presence_threshold, rule,
+            self.config.convention, self.config.ambiguity_margin,
+        )  # fmt: skip
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
         res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
         return dataclasses.replace(res, proposal_probs=probs) if keep_proposals else res
-
-    def _decide(self, parsed, targets, refs, presence) -> _Decision:
-        thr = self.presence_threshold
-        if presence < thr or not targets:
-            rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
-            why = (
-                f"presence {presence:.2f} < {thr:.3f}, {rule}"
-                if presence < thr
-                else "no confident mask"
-            )
-            return _Decision(NOT_FOUND, f"no {parsed.target_phrase!r} found ({why})", reason=why)
-        if parsed.relation is not None and not refs:
-            msg = f"reference {parsed.reference_phrase!r} not found"
-            return _Decision(NOT_FOUND, msg, reason=msg)
-
-        def cands(insts):
-            return Candidates(
-                np.array([i.center_m for i in insts]),
-                sizes=np.array([float(np.prod(np.maximum(i.extent_m, 1e-3))) for i in insts]),
-                extents_m=np.array([i.extent_m for i in insts]),
-                scores=np.array([i.score for i in insts]),
-            )
-
-        sel = select(parsed, cands(targets), cands(refs) if refs else None, self.config.convention)
-        if sel.index is None:
-            msg = f"nothing satisfies {parsed.text!r}: {sel.reason}"
-            return _Decision(NOT_FOUND, msg, reason=sel.reason)
-        if sel.ambiguous:
-            msg = f"{parsed.text!r} is ambiguous: {sel.reason}"
-            return _Decision(AMBIGUOUS, msg, sel.index, sel.reference_index, sel.reason)
-        plain = parsed.relation is None and parsed.criterion is None
-        if plain and len(targets) > 1:
-            best, second = targets[0].score, targets[1].score
-            if best - second < self.config.ambiguity_margin:
-                msg = (
-                    f"{len(targets)} objects match {parsed.target_phrase!r} with scores "
-                    f"{best:.2f} and {second:.2f}; add a qualifier (e.g. 'leftmost')"
-                )
-                return _Decision(AMBIGUOUS, msg, 0, None, "several similar-scoring instances")
-        msg = f"found {parsed.text!r}"
-        return _Decision(FOUND, msg, sel.index, sel.reference_index, sel.reason)
 
     def _result(
         self, text, parsed, state, decision, targets, refs, presence, probs, timings
@@ -378,9 +345,12 @@ class Localizer:
             view_scores = np.array(chosen.view_scores)
             chosen_view = int(np.argmax(view_scores))
             c_view = chosen.view_centroids_m[chosen_view]
+        phrases = (parsed.target_phrase, parsed.reference_phrase)
+        subs = tuple(s for p in phrases if p for s in self.rewrite(p).substitutions)
         return LocateResult(
             text=text,
             parsed=parsed,
+            substitutions=subs,
             status=decision.status,
             message=decision.message,
             frame=geo.frame,

@@ -59,7 +59,9 @@ class LocateResult:
     per_view_centroids_m: every view's estimate (None where the object is unseen);
     chosen_view: the most confident view; presence_prob: the decoder's object-present
     probability; timings_s: per-stage wall time [s]; proposal_probs: (N, Q, H, W) every target
-    proposal's probability map (candidates' members index it), only when asked for.
+    proposal's probability map (candidates' members index it), only when asked for;
+    substitutions: words of the target / reference phrase the lexicon mapped onto the
+    backbone's trained words (perception.language.Substitution).
     """
 
     text: str
@@ -84,6 +86,7 @@ class LocateResult:
     view_names: tuple[str, ...] = ()
     timings_s: dict = field(default_factory=dict)
     proposal_probs: np.ndarray | None = None
+    substitutions: tuple = ()
 
     @property
     def found(self) -> bool:
@@ -117,6 +120,7 @@ class LocateResult:
             "references": [c.to_json() for c in self.references],
             "reference_index": self.reference_index,
             "selection_reason": self.selection_reason,
+            "substitutions": [s._asdict() for s in self.substitutions],
             "mask_pixels": {
                 n: int(m.sum()) for n, m in zip(self.view_names, self.masks, strict=False)
             },

@@ -124,6 +124,10 @@ class SemanticBackbone(ABC):
     name: str = "base"
     d_model: int = 256
     cache_size: int = 4
+    # A closed-vocabulary backbone lists the words it was trained on, by kind ({"colour":
+    # {"red": ["red", ...]}, "object": {...}}), so the Localizer can map unseen words onto
+    # them (perception.language); None = open vocabulary (SAM3), phrases go in as they are.
+    vocabulary: dict[str, dict[str, list[str]]] | None = None
 
     def __init__(self) -> None:
         self._cache: OrderedDict[str, ImageFeatures] = OrderedDict()

@@ -179,8 +179,8 @@ def count_parameters(module: nn.Module) -> int:
 class SimBackbone(SemanticBackbone):
     """SemanticBackbone over SimBackboneNet + frozen MiniLM. checkpoint: a state_dict file
     (``{"config": {...}, "state_dict": {...}}`` as written by ``save_checkpoint``, optionally
-    with the shipped ``presence_rule`` / ``presence_threshold``) or None for random init (the
-    architecture, to be trained)."""
+    with the shipped ``presence_rule`` / ``presence_threshold`` and ``vocabulary``) or None for
+    random init (the architecture, to be trained)."""
 
     name = "sim"
     presence_rule: str | None = None
@@ -205,6 +205,7 @@ class SimBackbone(SemanticBackbone):
             # backbone alone (perception.training.calibrate_localizer.LOCALIZER_RULES)
             self.presence_rule = blob.get("presence_rule")
             self.presence_threshold = float(blob.get("presence_threshold", 0.5))
+            self.vocabulary = blob.get("vocabulary")  # the words it was trained on, by kind
         else:
             with torch.random.fork_rng(devices=[]):  # seeded init, global RNG untouched
                 torch.manual_seed(seed)

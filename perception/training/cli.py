@@ -207,15 +207,19 @@ def _backbone_presence(metrics_path: Path) -> dict:
 
 
 def run_ship(cfg) -> None:
-    """Copy the backbone and a float16 copy of the decoder (the repo budget is 20 MB; the
-    loaders cast back to float32) to ``cfg.ship``."""
+    """Copy the backbone (with its calibrated presence rule and the words it was trained on,
+    for the Localizer's lexicon) and a float16 copy of the decoder (the repo budget is 20 MB;
+    the loaders cast back to float32) to ``cfg.ship``."""
     import torch
+
+    from perception.training.vocab import load_vocabulary
 
     if cfg.ship is None or not _rank0():
         return
     cfg.ship.mkdir(parents=True, exist_ok=True)
     bb = torch.load((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, weights_only=True)
     bb.update(_backbone_presence((cfg.base or cfg.out) / "pretrain" / "metrics.json"))
+    bb["vocabulary"] = load_vocabulary().trained_words()  # the pretrain stage's vocabulary
     torch.save(bb, cfg.ship / BACKBONE_FILE)
     blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
     blob["state_dict"] = {

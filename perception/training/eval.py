@@ -266,6 +266,7 @@ def run(args) -> int:
     backbone = SimBackbone(checkpoint=ck / "sim_backbone.pt")
     variants = [
         Variant("backbone alone", None, posefree=True),
+        Variant("backbone alone, no lexicon", None, lexicon=False),
         Variant("full", load_decoder(str(ck / "gasa_decoder.pt")), posefree=True),
     ]
     for spec in args.ablation:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from perception.capture import Capture, View
 from perception.instances import InstanceConfig
+from perception.language import build_lexicon
 from perception.localizer import Localizer, LocalizerConfig
 from perception.result import LocateResult
 
@@ -23,11 +24,13 @@ GEOMETRIES = ("calibrated", "posefree")
 @dataclass(frozen=True)
 class Variant:
     """name: the table row; decoder: a loaded GASA decoder or None (backbone alone);
-    posefree: also evaluated with pose-free geometry."""
+    posefree: also evaluated with pose-free geometry; lexicon: unseen words mapped onto the
+    backbone's trained words by WordNet (perception.language), as the shipped Localizer does."""
 
     name: str
     decoder: object | None = None
     posefree: bool = False
+    lexicon: bool = True
 
 
 def scene_capture(scene, views, with_poses: bool = True) -> Capture:
@@ -73,13 +76,18 @@ class Evaluator:
 
         instances = instances or InstanceConfig()
         self.variants = list(variants)
+        # strict: a table must not silently lose the lexicon where WordNet is missing
+        lexicon = None
+        if any(v.lexicon for v in self.variants):
+            lexicon = build_lexicon(backbone.vocabulary, "wordnet")
         self.localizers: dict[tuple[str, str], Localizer] = {}
         for var in self.variants:
             dec = "none" if var.decoder is None else "gasa"
             for g in GEOMETRIES if var.posefree else GEOMETRIES[:1]:
-                cfg = LocalizerConfig(decoder=dec, geometry=g, instances=instances)
+                lex = "wordnet" if var.lexicon else "none"
+                cfg = LocalizerConfig(decoder=dec, geometry=g, instances=instances, lexicon=lex)
                 self.localizers[var.name, g] = Localizer(
-                    backbone, var.decoder, build_provider(g), cfg
+                    backbone, var.decoder, build_provider(g), cfg, lexicon if var.lexicon else None
                 )
 
     def run(self, var: Variant, ctx: SceneContext, geometry: str, text: str) -> LocateResult:

@@ -125,6 +125,15 @@ class Vocabulary:
         held = set(self.held_out_words())
         return (name, *(w for w in syn if not held & set(w.split())))
 
+    def trained_words(self) -> dict[str, dict[str, list[str]]]:
+        """Every word the training split names each concept with, by kind: ``{"colour": {"red":
+        ["red", "scarlet", ...]}, "object": {...}}``. Shipped with the backbone checkpoint so
+        the Localizer's lexicon knows which words the backbone was trained on."""
+        return {
+            "colour": {c: list(self.color_words(c, "train")) for c in self.colors},
+            "object": {c: list(self.class_words(c, "train")) for c in self.classes},
+        }
+
     def held_out_words(self) -> tuple[str, ...]:
         """The words no training query contains (first synonyms)."""
         return tuple(

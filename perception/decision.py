@@ -1,0 +1,75 @@
+"""From one query's 3D instances to an answer: found, not found or ambiguous (pure function)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
+from perception.spatial.selection import Candidates, SpatialConvention, select
+
+
+class Decision(NamedTuple):
+    """status (found / not_found / ambiguous), message, the chosen target and reference
+    instance indices, and the selection's reason."""
+
+    status: str
+    message: str
+    index: int | None = None
+    reference_index: int | None = None
+    reason: str = ""
+
+
+def candidates(instances: list[Instance]) -> Candidates:
+    """Instances as spatial-selection candidates (centres [m], volumes [m^3], extents, scores)."""
+    return Candidates(
+        np.array([i.center_m for i in instances]),
+        sizes=np.array([float(np.prod(np.maximum(i.extent_m, 1e-3))) for i in instances]),
+        extents_m=np.array([i.extent_m for i in instances]),
+        scores=np.array([i.score for i in instances]),
+    )
+
+
+def decide(
+    parsed,
+    targets: list[Instance],
+    refs: list[Instance],
+    presence: float,
+    threshold: float,
+    rule: str,
+    convention: SpatialConvention,
+    ambiguity_margin: float,
+) -> Decision:
+    """parsed: a ParsedQuery; targets / refs: instances of the target / reference phrase (best
+    score first; refs empty when the reference is absent); presence: the target's value by the
+    presence ``rule``, absent below ``threshold``; a plain query whose runner-up instance
+    scores within ``ambiguity_margin`` of the best is ambiguous."""
+    if presence < threshold or not targets:
+        why = (
+            f"presence {presence:.2f} < {threshold:.3f}, {rule}"
+            if presence < threshold
+            else ("no confident mask")
+        )
+        return Decision(NOT_FOUND, f"no {parsed.target_phrase!r} found ({why})", reason=why)
+    if parsed.relation is not None and not refs:
+        msg = f"reference {parsed.reference_phrase!r} not found"
+        return Decision(NOT_FOUND, msg, reason=msg)
+    sel = select(parsed, candidates(targets), candidates(refs) if refs else None, convention)
+    if sel.index is None:
+        return Decision(
+            NOT_FOUND, f"nothing satisfies {parsed.text!r}: {sel.reason}", reason=sel.reason
+        )
+    if sel.ambiguous:
+        msg = f"{parsed.text!r} is ambiguous: {sel.reason}"
+        return Decision(AMBIGUOUS, msg, sel.index, sel.reference_index, sel.reason)
+    plain = parsed.relation is None and parsed.criterion is None
+    if plain and len(targets) > 1:
+        best, second = targets[0].score, targets[1].score
+        if best - second < ambiguity_margin:
+            msg = (
+                f"{len(targets)} objects match {parsed.target_phrase!r} with scores "
+                f"{best:.2f} and {second:.2f}; add a qualifier (e.g. 'leftmost')"
+            )
+            return Decision(AMBIGUOUS, msg, 0, None, "several similar-scoring instances")
+    return Decision(FOUND, f"found {parsed.text!r}", sel.index, sel.reference_index, sel.reason)

@@ -1,0 +1,125 @@
+"""The Localizer hands the backbone its trained words and says what it rewrote."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.capture import Capture, View
+from perception.language import Lexicon, WordNet
+from perception.localizer import Localizer, LocalizerConfig
+
+VOCAB = {"colour": {"red": ["red"]}, "object": {"mug": ["mug", "teacup"], "box": ["box"]}}
+
+
+def _capture(n=2, hw=(32, 32)):
+    rng = np.random.default_rng(0)
+    K = np.array([[30.0, 0, hw[1] / 2], [0, 30.0, hw[0] / 2], [0, 0, 1]])
+    views = []
+    for i in range(n):
+        T = np.eye(4)
+        T[:3, 3] = [0.1 * i, 0.0, 0.0]
+        rgb = rng.integers(0, 255, (*hw, 3), dtype=np.uint8)
+        views.append(View(f"cam{i}", rgb, np.full(hw, 1.0, np.float32), K, T))
+    return Capture(tuple(views))
+
+
+class _Recording:
+    """Wraps a backbone and records the phrases its text encoder gets."""
+
+    def __init__(self, backbone):
+        self._bb, self.texts = backbone, []
+
+    def encode_text(self, texts):
+        self.texts.append(texts)
+        return self._bb.encode_text(texts)
+
+    def __getattr__(self, name):
+        return getattr(self._bb, name)
+
+
+@pytest.fixture(scope="module")
+def backbone():
+    import torch
+
+    from perception.backbones import build_backbone
+
+    torch.set_num_threads(1)
+    return build_backbone("sim")  # random weights: plumbing only
+
+
+def test_the_backbone_gets_trained_words_and_the_result_lists_them(backbone, wordnet_root):
+    from perception.geometry import build_provider
+
+    rec = _Recording(backbone)
+    lex = Lexicon(VOCAB, WordNet(wordnet_root))
+    loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(), lex)
+    r = loc.locate(_capture(), "the crimson cup left of the carton")
+    assert rec.texts == ["red mug", "box"]
+    assert [(s.word, s.concept) for s in r.substitutions] == [
+        ("crimson", "red"),
+        ("cup", "mug"),
+        ("carton", "box"),
+    ]
+    assert r.parsed.target_phrase == "crimson cup"  # the user's words are kept
+    doc = r.to_json()
+    assert [s["concept"] for s in doc["substitutions"]] == ["red", "mug", "box"]
+    if not r.found:
+        assert "crimson cup" in r.message or "carton" in r.message
+
+
+def test_without_a_lexicon_phrases_go_in_unchanged(backbone):
+    from perception.geometry import build_provider
+
+    rec = _Recording(backbone)
+    loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(lexicon="none"))
+    r = loc.locate(_capture(), "the crimson cup")
+    assert rec.texts == ["crimson cup"] and r.substitutions == ()
+
+
+def test_from_config_builds_the_lexicon_from_the_checkpoint_vocabulary(
+    tmp_path, wordnet_root, monkeypatch
+):
+    import torch
+
+    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
+
+    torch.manual_seed(0)
+    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
+    blob = torch.load(path, weights_only=True)
+    blob["vocabulary"] = VOCAB
+    torch.save(blob, path)
+    monkeypatch.setenv("WNSEARCHDIR", str(wordnet_root))
+    cfg = LocalizerConfig(backbone_checkpoint=str(path), lexicon="wordnet")
+    loc = Localizer.from_config(cfg)
+    assert loc.backbone.vocabulary == VOCAB
+    assert loc.rewrite("crimson teacup").phrase == "red teacup"
+    assert (
+        Localizer.from_config(
+            LocalizerConfig(backbone_checkpoint=str(path), lexicon="none")
+        ).lexicon
+        is None
+    )
+    with pytest.raises(ValueError, match="lexicon"):
+        LocalizerConfig(lexicon="gpt")
+
+
+def test_the_shipped_backbone_lists_the_words_it_was_trained_on():
+    import torch
+
+    from perception.localizer import DEFAULT_BACKBONE_CKPT
+    from perception.training.vocab import load_vocabulary
+
+    vocab = load_vocabulary()
+    blob = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu", weights_only=True)
+    assert blob["vocabulary"] == vocab.trained_words()
+    tokens = {
+        t
+        for kind in blob["vocabulary"].values()
+        for ws in kind.values()
+        for w in ws
+        for t in w.split()
+    }
+    assert not tokens & set(
+        vocab.held_out_words()
+    )  # the lexicon never sees a held-out word as known

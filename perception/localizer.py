@@ -93,7 +93,9 @@ class _CaptureState:
 
 class Localizer:
     """Built from parts (injected) or from a LocalizerConfig with ``Localizer.from_config``.
-    lexicon: rewrites object phrases into the backbone's trained words (None: as they are)."""
+    lexicon: rewrites object phrases into the backbone's trained words; None: built by
+    ``config.lexicon`` from ``backbone.vocabulary`` (no lexicon for an open-vocabulary
+    backbone or with lexicon="none")."""
 
     def __init__(
         self, backbone, decoder, geometry, config: LocalizerConfig = LocalizerConfig(), lexicon=None
@@ -102,6 +104,8 @@ class Localizer:
         self.decoder = decoder
         self.geometry = geometry
         self.config = config
+        if lexicon is None:
+            lexicon = build_lexicon(getattr(backbone, "vocabulary", None), config.lexicon)
         self.lexicon = lexicon
         self._state: _CaptureState | None = None
 
@@ -122,8 +126,7 @@ class Localizer:
             if ckpt is None and DEFAULT_DECODER_CKPT.exists():
                 ckpt = str(DEFAULT_DECODER_CKPT)
             decoder = load_decoder(ckpt, config.decoder_config, config.seed)
-        lexicon = build_lexicon(backbone.vocabulary, config.lexicon)
-        return cls(backbone, decoder, build_provider(config.geometry), config, lexicon)
+        return cls(backbone, decoder, build_provider(config.geometry), config)
 
     # ---- per-capture cache -------------------------------------------------------------
 

@@ -30,6 +30,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="default: the shipped default pipeline (LocalizerConfig); gasa: the GASA decoder; "
         "none: the backbone alone",
     )
+    p.add_argument(
+        "--lexicon",
+        choices=["auto", "wordnet", "none"],
+        default="auto",
+        help="words the backbone was not trained on: mapped through WordNet (auto: if installed; "
+        "wordnet: required) or passed as they are (none)",
+    )
 
 
 def overlay_image(capture, result) -> np.ndarray:
@@ -53,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     from perception.capture import Capture, CaptureError
     from perception.command import CommandError, parse_command
+    from perception.language import WordNetError
     from perception.localizer import Localizer, LocalizerConfig
     from perception.spatial.parser import QueryError
 
@@ -65,9 +73,10 @@ def run(args: argparse.Namespace) -> int:
             decoder=LocalizerConfig().decoder if args.decoder == "default" else args.decoder,
             decoder_checkpoint=args.decoder_checkpoint,
             geometry=args.geometry,
+            lexicon=args.lexicon,
         )
         result = Localizer.from_config(cfg).locate(capture, phrase)
-    except (CaptureError, CommandError, QueryError, KeyError, ValueError) as e:
+    except (CaptureError, CommandError, QueryError, WordNetError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)

@@ -13,7 +13,13 @@ import json
 import os
 import statistics
 
-QUERIES = ("the red mug", "the leftmost object", "the cube left of the ball", "the purple giraffe")
+QUERIES = (
+    "the red mug",
+    "the leftmost object",
+    "the cube left of the ball",
+    "the purple giraffe",
+    "the crimson cup",  # words the backbone was not trained on: through the lexicon
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

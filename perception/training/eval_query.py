@@ -77,7 +77,7 @@ class Evaluator:
         instances = instances or InstanceConfig()
         self.variants = list(variants)
         # strict: a table must not silently lose the lexicon where WordNet is missing
-        lexicon = None
+        lexicon = None  # built once and shared
         if any(v.lexicon for v in self.variants):
             lexicon = build_lexicon(backbone.vocabulary, "wordnet")
         self.localizers: dict[tuple[str, str], Localizer] = {}

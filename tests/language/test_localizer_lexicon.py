@@ -123,3 +123,52 @@ def test_the_shipped_backbone_lists_the_words_it_was_trained_on():
     assert not tokens & set(
         vocab.held_out_words()
     )  # the lexicon never sees a held-out word as known
+
+
+def test_injected_parts_get_the_lexicon_the_config_asks_for(tmp_path, wordnet_root, monkeypatch):
+    """Episodes build the Localizer from parts: the backbone's vocabulary still brings the
+    lexicon (config lexicon='auto'), and lexicon='none' still turns it off."""
+    import torch
+
+    from perception.backbones.sim_backbone import SimBackbone, SimBackboneNet, save_checkpoint
+    from perception.geometry import build_provider
+
+    torch.manual_seed(0)
+    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
+    blob = torch.load(path, weights_only=True)
+    blob["vocabulary"] = VOCAB
+    torch.save(blob, path)
+    monkeypatch.setenv("WNSEARCHDIR", str(wordnet_root))
+    bb = SimBackbone(checkpoint=path)
+    on = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig())
+    assert on.rewrite("crimson cup").phrase == "red mug"
+    off = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(lexicon="none"))
+    assert off.lexicon is None and off.rewrite("crimson cup").phrase == "crimson cup"
+
+
+def test_locate_cli_says_how_it_read_unseen_words(tmp_path, wordnet_root, monkeypatch, capsys):
+    import json
+
+    from sim.cli import main
+
+    cap_dir = _capture().save(tmp_path / "cap")
+    out = tmp_path / "out"
+    monkeypatch.setenv("WNSEARCHDIR", str(wordnet_root))
+    args = [
+        "locate",
+        "--capture",
+        str(cap_dir),
+        "--text",
+        "grab the crimson mug",
+        "--out",
+        str(out),
+    ]
+    assert main([*args, "--lexicon", "wordnet"]) in (0, 1)  # found or not
+    assert "read 'crimson' as 'red'" in capsys.readouterr().out
+    doc = json.loads((out / "result.json").read_text())
+    assert [s["word"] for s in doc["substitutions"]] == ["crimson"]
+    # a required WordNet that is not there: a clear error, exit code 2
+    monkeypatch.setenv("WNSEARCHDIR", str(tmp_path / "empty"))
+    monkeypatch.setattr("perception.language.wordnet.DEFAULT_ROOTS", ())
+    assert main([*args, "--lexicon", "wordnet"]) == 2
+    assert "wordnet-base" in capsys.readouterr().err

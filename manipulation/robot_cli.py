@@ -32,6 +32,7 @@ from manipulation.robot_io import (
     to_base_frame,
 )
 from perception.capture import Capture, CaptureError
+from perception.language import describe
 
 EXIT_OK, EXIT_NOTHING, EXIT_REFUSED, EXIT_ROBOT = 0, 1, 2, 3
 
@@ -276,6 +277,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
         print(f"capture: {len(capture)} views {capture.names} (frame {capture.frame!r})")
         result = build_localizer(args.geometry).locate(capture, cmd.phrase)
         print(f"perception: {result.status}: {result.message}")
+        for line in describe(result.substitutions):  # before anything moves
+            print(f"  {line}")
         if not result.found:
             return EXIT_NOTHING
         p_base, R, how = to_base_frame(result.centroid_m, result.frame, capture, cals)

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     from perception.capture import Capture, CaptureError
     from perception.command import CommandError, parse_command
-    from perception.language import WordNetError
+    from perception.language import WordNetError, describe
     from perception.localizer import Localizer, LocalizerConfig
     from perception.spatial.parser import QueryError
 
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     c = doc["centroid_m"]
     where = "" if c is None else f" at [{c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}] m ({result.frame})"
     print(f"{result.status}: {result.message}{where}")
-    for sub in result.substitutions:  # words the backbone was not trained on
-        print(f"  read {sub.word!r} as {sub.concept!r} (WordNet: via {sub.via!r})")
+    for line in describe(result.substitutions):  # words the backbone was not trained on
+        print(f"  {line}")
     print(f"wrote {out / 'result.json'} and {out / 'overlay.png'}")
     return 0 if result.found else 1

@@ -12,6 +12,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from perception.language import describe
+
 
 def add_arguments(parser) -> None:
     from sim.episodes.perception_modes import GEOMETRIES, MODES
@@ -95,6 +97,8 @@ def _print(rec: dict, out: Path) -> None:
         f"perception: {rec['mode']} ({rec.get('weights')}), geometry {rec['geometry']}, "
         f"rig {rec['rig']}: {rec.get('perception', {}).get('message', '-')}"
     )
+    for line in describe((rec.get("perception", {}).get("detail") or {}).get("substitutions", ())):
+        print(f"  {line}")
     print(
         f"expected {rec.get('expected_object')}, chosen {rec.get('chosen_object')}, "
         f"lifted {rec.get('lifted_object')}"

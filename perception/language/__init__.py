@@ -20,6 +20,7 @@ __all__ = [
     "WordNet",
     "WordNetError",
     "build_lexicon",
+    "describe",
 ]
 
 
@@ -44,3 +45,13 @@ def build_lexicon(
         _log.warning("%s; unseen words go to the backbone unchanged", e)
         return None
     return Lexicon(vocabulary, wordnet)
+
+
+def describe(substitutions) -> list[str]:
+    """One line per substitution (``Substitution`` or its dict), for the CLIs to print: the
+    operator sees how an unseen word was read before anything moves."""
+    out = []
+    for s in substitutions:
+        d = s._asdict() if hasattr(s, "_asdict") else dict(s)
+        out.append(f"read {d['word']!r} as {d['concept']!r} (WordNet: via {d['via']!r})")
+    return out

@@ -128,3 +128,12 @@ def test_the_last_object_word_is_the_head_of_a_compound(lexicon):
     assert [(s.word, s.concept) for s in r.substitutions] == [("crimson", "red"), ("carton", "mug")]
     assert lexicon.rewrite("flask bottle").phrase == "bottle"  # no "bottle bottle"
     assert lexicon.rewrite("dish plate").phrase == "dish plate"  # unmatched words stay
+
+
+def test_describe_reads_substitutions_and_their_json(lexicon):
+    from perception.language import describe
+
+    subs = lexicon.rewrite("crimson flask").substitutions
+    lines = describe(subs)
+    assert lines == describe([s._asdict() for s in subs])  # episode.json holds the dicts
+    assert lines[0].startswith("read 'crimson' as 'red'") and "'bottle'" in lines[1]

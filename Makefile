@@ -25,12 +25,16 @@ venv: $(STAMP)
 # perception lexicon, perception/language). Installed when missing (root) or say what to do.
 WORDNET_DB := /usr/share/wordnet/index.noun
 sysdeps:
-	@if ! ldconfig -p | grep -q 'libEGL.so.1' || [ ! -f $(WORDNET_DB) ]; then \
+	@egl=""; wn=""; \
+	ldconfig -p | grep -q 'libEGL.so.1' || egl="libegl1 libgl1 libgles2 libegl-mesa0"; \
+	[ -f $(WORDNET_DB) ] || wn="wordnet-base"; \
+	if [ -n "$$egl$$wn" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	      libegl1 libgl1 libgles2 libegl-mesa0 wordnet-base; \
+	    apt-get update -qq; \
+	    [ -z "$$egl" ] || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$egl || exit 1; \
+	    [ -z "$$wn" ] || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$wn || exit 1; \
 	  else \
-	    echo "needed: sudo apt-get install libegl1 libgl1 libegl-mesa0 wordnet-base"; exit 1; \
+	    echo "needed: sudo apt-get install $$egl $$wn"; exit 1; \
 	  fi; \
 	fi
 

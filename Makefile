@@ -21,20 +21,24 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# System packages: Mesa's libEGL (headless MuJoCo rendering) and the WordNet database (the
-# perception lexicon, perception/language). Installed when missing (root) or say what to do.
+# System packages: Mesa's libEGL (headless MuJoCo rendering, required) and the WordNet database
+# (the perception lexicon, perception/language; without it a warning). Installed when missing
+# (as root), else it says what to install.
 WORDNET_DB := /usr/share/wordnet/index.noun
 sysdeps:
 	@egl=""; wn=""; \
 	ldconfig -p | grep -q 'libEGL.so.1' || egl="libegl1 libgl1 libgles2 libegl-mesa0"; \
-	[ -f $(WORDNET_DB) ] || wn="wordnet-base"; \
+	[ -f $(WORDNET_DB) ] || [ -f "$${WNSEARCHDIR:-/nonexistent}/index.noun" ] || wn="wordnet-base"; \
 	if [ -n "$$egl$$wn" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update -qq; \
 	    [ -z "$$egl" ] || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$egl || exit 1; \
 	    [ -z "$$wn" ] || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$wn || exit 1; \
-	  else \
+	  elif [ -n "$$egl" ]; then \
 	    echo "needed: sudo apt-get install $$egl $$wn"; exit 1; \
+	  else \
+	    echo "warning: no WordNet database: unseen words reach the backbone unchanged" \
+	      "(sudo apt-get install wordnet-base, or set WNSEARCHDIR)"; \
 	  fi; \
 	fi
 

@@ -129,14 +129,18 @@ class Lexicon:
         if word in self._word_cache:
             return self._word_cache[word]
         best: dict[str, tuple[float, str]] = {}  # concept -> (cost, trained word)
-        for pos in ("n", "a"):
-            for base in self.wordnet.base_forms(word, pos):
-                for rank, key in enumerate(self.wordnet.synsets(base, pos)):
-                    for reached, cost in self._reach(key).items():
-                        for concept, via, t_rank in self._targets.get(reached, ()):
-                            total = cost + self.config.sense * (rank + t_rank)
-                            if concept not in best or total < best[concept][0]:
-                                best[concept] = (total, via)
+        # "navy-blue" is WordNet's "navy blue"; some hyphenated lemmas ("sky-blue") are as written
+        forms = dict.fromkeys((word, word.replace("-", " ")))
+        bases = dict.fromkeys(
+            (pos, b) for pos in ("n", "a") for f in forms for b in self.wordnet.base_forms(f, pos)
+        )
+        for pos, base in bases:
+            for rank, key in enumerate(self.wordnet.synsets(base, pos)):
+                for reached, cost in self._reach(key).items():
+                    for concept, via, t_rank in self._targets.get(reached, ()):
+                        total = cost + self.config.sense * (rank + t_rank)
+                        if concept not in best or total < best[concept][0]:
+                            best[concept] = (total, via)
         result = None
         ranked = sorted(best.items(), key=lambda kv: kv[1][0])
         if ranked and ranked[0][1][0] <= self.config.max_cost:

@@ -35,6 +35,7 @@ def lexicon(wordnet_root) -> Lexicon:
         ("carton", "box", "box"),
         ("cup", "mug", "teacup"),  # the trained teacup is a kind of cup (one step down)
         ("navy blue bottle", "blue bottle", "blue"),  # a two-word collocation first
+        ("navy-blue bottle", "blue bottle", "blue"),  # hyphenated: the same collocation
         ("dark box", "black box", "black"),  # similar-to between adjectives
         ("dishes", None, None),  # plural of "dish": bowl and plate tie -> unchanged
     ],

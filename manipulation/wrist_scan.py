@@ -124,6 +124,7 @@ def wrist_scan(
     ]
     meta = {
         "source": "wrist_scan",
+        "rig": "wrist",  # the Localizer's presence threshold calibrated for a moving camera
         "q_rad": [s.q_rad.tolist() for s in shots],
         "camera": camera.name,
     }

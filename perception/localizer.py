@@ -39,7 +39,8 @@ class LocalizerConfig:
     if present, else random init); decoder: 'gasa' or 'none' (backbone alone, the "SAM3 alone"
     row; the shipped default, see DEFAULT_DECODER); presence_threshold: below it the object is
     absent (None: the threshold calibrated into the decoder's checkpoint, or without a decoder
-    into the backbone's, else 0.5 on the presence head);
+    into the backbone's, for the capture's rig where one was calibrated, else 0.5 on the
+    presence head);
     ambiguity_margin: a runner-up instance within this score of the best makes a plain query
     ambiguous; lexicon: how words the backbone was not trained on reach it
     (perception.language.build_lexicon: 'auto' / 'wordnet' map them by WordNet, 'none' not)."""
@@ -258,6 +259,16 @@ class Localizer:
             return self.config.presence_threshold
         return float(getattr(self._presence_owner, "presence_threshold", 0.5))
 
+    def presence_threshold_for(self, capture: Capture) -> float:
+        """The threshold for this capture: the config's, else the one calibrated for its rig
+        (``capture.meta["rig"]``, e.g. "wrist": one camera moved through viewpoints sees objects
+        less confidently than a fixed rig), else the calibrated default."""
+        if self.config.presence_threshold is not None:
+            return self.config.presence_threshold
+        by_rig = getattr(self._presence_owner, "presence_thresholds", None) or {}
+        rig = capture.meta.get("rig") if isinstance(capture.meta, dict) else None
+        return float(by_rig[rig]) if rig in by_rig else self.presence_threshold
+
     @property
     def _presence_owner(self):
         """The part whose calibrated presence rule applies: the decoder, else the backbone."""
@@ -310,18 +321,19 @@ class Localizer:
         before = self._state
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
+        threshold = self.presence_threshold_for(capture)
         targets, presence, probs = self._propose(
             state, parsed.target_phrase, parsed.qualifier_index, timings
         )
         refs: list[Instance] = []
         if parsed.relation is not None:
             refs, ref_presence, _ = self._propose(state, parsed.reference_phrase, 0, timings)
-            if ref_presence < self.presence_threshold:
+            if ref_presence < threshold:
                 refs = []
         t0 = time.perf_counter()
         rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
         decision = decide(
-            parsed, targets, refs, presence, self.presence_threshold, rule,
+            parsed, targets, refs, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,
         )  # fmt: skip
         timings["selection"] = time.perf_counter() - t0

@@ -194,6 +194,7 @@ class SimBackbone(SemanticBackbone):
         seed: int = 0,
     ) -> None:
         super().__init__()
+        self.presence_thresholds: dict[str, float] = {}
         if checkpoint is not None:
             blob = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
             cfg = SimBackboneConfig(
@@ -205,6 +206,8 @@ class SimBackbone(SemanticBackbone):
             # backbone alone (perception.training.calibrate_localizer.LOCALIZER_RULES)
             self.presence_rule = blob.get("presence_rule")
             self.presence_threshold = float(blob.get("presence_threshold", 0.5))
+            # per capture rig (Capture.meta["rig"]), e.g. {"wrist": ...}: calibrated likewise
+            self.presence_thresholds = dict(blob.get("presence_thresholds", {}))
             self.vocabulary = blob.get("vocabulary")  # the words it was trained on, by kind
         else:
             with torch.random.fork_rng(devices=[]):  # seeded init, global RNG untouched

@@ -50,7 +50,9 @@ def calibrate_backbone_presence(
     view_sets=None,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
-    "n_present", "n_absent"} (phrases)."""
+    "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
+    {"wrist": the chosen rule's threshold fitted on the free views alone} with its held-out
+    balanced accuracy ("rig_heldout_balanced_acc")."""
     from tqdm import tqdm
 
     from perception.geometry import build_provider
@@ -66,6 +68,7 @@ def calibrate_backbone_presence(
     loc = Localizer(backbone, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     vals: dict[str, list[float]] = {r: [] for r in LOCALIZER_RULES}
     y: list[bool] = []
+    moving: list[bool] = []  # the sample comes from the free (moving-camera) views
     scenes = islice(store.iter_scenes(), n_scenes)
     for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):
         sets = view_sets or (RIG_VIEWS, FREE_VIEWS)
@@ -86,6 +89,7 @@ def calibrate_backbone_presence(
                     for r in LOCALIZER_RULES:
                         vals[r].append(v[r])
                     y.append(bool(present))
+                    moving.append(tuple(views) == FREE_VIEWS)
     ya = np.array(y)
     # a seeded random half (phrases come in a fixed kind order, so parity would not mix them)
     half = np.random.default_rng(0).permutation(len(ya)) < len(ya) // 2
@@ -96,4 +100,13 @@ def calibrate_backbone_presence(
                 f"{int(ya.sum())} present, {int((~ya).sum())} absent: use more scenes"
             )
     res = fit_rules({r: np.array(vals[r]) for r in LOCALIZER_RULES}, ya, half, margin=True)
-    return {**best_rule(res), "n_present": int(ya.sum()), "n_absent": int((~ya).sum())}
+    out = {**best_rule(res), "n_present": int(ya.sum()), "n_absent": int((~ya).sum())}
+    # a moving camera (a wrist scan: closer, narrower views) sees objects less confidently
+    # than the fixed rig: the chosen rule's own threshold on the free views alone
+    mv = np.array(moving)
+    if mv.any() and ya[mv].any() and not ya[mv].all():
+        rule = out["rule"]
+        sub = fit_rules({rule: np.array(vals[rule])[mv]}, ya[mv], half[mv], margin=True)[rule]
+        out["rig_thresholds"] = {"wrist": sub[0]}
+        out["rig_heldout_balanced_acc"] = {"wrist": sub[1]}
+    return out

@@ -203,7 +203,10 @@ def _backbone_presence(metrics_path: Path) -> dict:
     cal = json.loads(metrics_path.read_text()).get("presence_calibration")
     if not cal:
         return {}
-    return {"presence_rule": cal["rule"], "presence_threshold": float(cal["threshold"])}
+    out = {"presence_rule": cal["rule"], "presence_threshold": float(cal["threshold"])}
+    if cal.get("rig_thresholds"):
+        out["presence_thresholds"] = {k: float(v) for k, v in cal["rig_thresholds"].items()}
+    return out
 
 
 def run_ship(cfg) -> None:

@@ -180,3 +180,25 @@ def test_capture_content_key_follows_content_not_identity():
     T[0, 3] += 1e-6  # a pose differing by a micrometre is another capture
     moved = Capture((*a.views[:2], dataclasses.replace(a.views[2], T_world_cam=T)))
     assert moved.content_key() != a.content_key()
+
+
+def test_a_capture_rig_with_its_own_calibrated_threshold_uses_it():
+    from dataclasses import replace
+
+    from perception.backbones import build_backbone
+    from perception.geometry import build_provider
+
+    bb = build_backbone("sim")
+    bb.presence_rule, bb.presence_threshold = "instance_consensus", 0.7
+    bb.presence_thresholds = {"wrist": 0.6}
+    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    cap = _capture(2)
+    wrist = Capture(cap.views, cap.frame, {"rig": "wrist"})
+    assert loc.presence_threshold_for(cap) == 0.7  # no rig named: the default
+    assert loc.presence_threshold_for(wrist) == 0.6
+    assert loc.presence_threshold_for(Capture(cap.views, cap.frame, {"rig": "tripod"})) == 0.7
+    fixed = replace(loc.config, presence_threshold=0.8)  # an explicit threshold always wins
+    assert Localizer(bb, None, loc.geometry, fixed).presence_threshold_for(wrist) == 0.8
+    r = loc.locate(wrist, "the blue bowl")
+    if r.status == "not_found" and "presence" in r.message:
+        assert "< 0.600" in r.message  # the message names the threshold it used

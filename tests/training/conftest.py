@@ -128,6 +128,14 @@ def synth_data(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="session")
+def synth_data_8views(tmp_path_factory):
+    """Scenes with 8 views, as datagen writes them: 4 rig views and 4 free viewpoints."""
+    root = tmp_path_factory.mktemp("synth8")
+    make_shard(root / "shard_00000.npz", n_scenes=6, n_views=8, seed=3)
+    return root
+
+
 class _StubText:
     """A deterministic stand-in for MiniLM (TextFeatures of one random token pair per text)."""
 

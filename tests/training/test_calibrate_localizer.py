@@ -55,3 +55,38 @@ def test_rule_values_come_from_the_localizer(synth_data, small_backbone):
     insts = loc.propose(cap, "red cube").instances
     assert v[cl.INSTANCE_CONSENSUS] == (insts[0].score if insts else 0.0)
     assert 0.0 <= v["mask_max"] <= 1.0
+
+
+def test_free_views_get_their_own_threshold_for_a_moving_camera(
+    small_backbone, monkeypatch, synth_data_8views
+):
+    """With 8-view scenes the free views (a wrist camera's kind) are calibrated on their own
+    too: where objects look less confident there, their threshold is lower."""
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS
+    from perception.training.vocab import load_vocabulary
+
+    vocab, named = load_vocabulary(), {}
+    for scene in ShardStore(synth_data_8views).scenes(0):
+        for views in (RIG_VIEWS, cl.FREE_VIEWS):
+            objs, phrases = scene.objects_in(views), set()
+            for i in np.flatnonzero(objs.visible):
+                for cw in vocab.class_words(objs.cls[i], "train"):
+                    phrases.add(cw)
+                    phrases.update(f"{w} {cw}" for w in vocab.color_words(objs.color[i], "train"))
+            named[scene.rgb[views[0]].tobytes()] = phrases
+
+    def values(loc, capture, phrase):
+        moving = capture.views[0].name == f"v{cl.FREE_VIEWS[0]}"
+        present = phrase in named[capture.views[0].rgb.tobytes()]
+        v = (0.55 if present else 0.1) if moving else (0.9 if present else 0.2)
+        return {"mask_max": 0.5, cl.INSTANCE_CONSENSUS: v}
+
+    monkeypatch.setattr(cl, "localizer_presence_values", values)
+    res = cl.calibrate_backbone_presence(
+        small_backbone(), synth_data_8views, n_scenes=6, seeds=(0, 1, 2)
+    )
+    assert res["rule"] == cl.INSTANCE_CONSENSUS
+    wrist = res["rig_thresholds"]["wrist"]
+    assert 0.1 < wrist <= 0.55 and res["rig_heldout_balanced_acc"]["wrist"] == 1.0
+    assert 0.2 < res["threshold"] <= 0.55  # one threshold for both sets must pass 0.55

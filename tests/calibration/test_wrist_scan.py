@@ -83,6 +83,7 @@ def test_scan_poses_views_with_measured_joints():
     for v, q in zip(cap.views, cap.meta["q_rad"], strict=True):
         np.testing.assert_allclose(v.T_world_cam, fk_flange(np.array(q)) @ X)
     np.testing.assert_allclose(cap.meta["q_rad"][0], _poses()[0] + 1e-4)
+    assert cap.meta["rig"] == "wrist"  # the Localizer's moving-camera presence threshold
 
 
 def test_unsafe_scan_moves_nothing():

@@ -266,7 +266,7 @@ class Localizer:
         if self.config.presence_threshold is not None:
             return self.config.presence_threshold
         by_rig = getattr(self._presence_owner, "presence_thresholds", None) or {}
-        rig = capture.meta.get("rig") if isinstance(capture.meta, dict) else None
+        rig = capture.meta.get("rig")
         return float(by_rig[rig]) if rig in by_rig else self.presence_threshold
 
     @property

@@ -101,6 +101,7 @@ class Lexicon:
         self.config = config
         # every token of every trained word is known ("coffee" from "coffee mug")
         self.known = frozenset(t for ws in self.concepts.values() for w in ws for t in w.split())
+        self._trained = frozenset(w for ws in self.concepts.values() for w in ws)
         self._word_concept = {w: c for c, ws in self.concepts.items() for w in ws if " " not in w}
         self._targets = self._target_synsets()
         self._cache: dict[str, Rewrite] = {}
@@ -196,7 +197,7 @@ class Lexicon:
         i = 0
         while i < len(tokens):
             pair = " ".join(tokens[i : i + 2]) if i + 1 < len(tokens) else ""
-            if pair and not set(tokens[i : i + 2]) <= self.known and not self._is_trained(pair):
+            if pair and not set(tokens[i : i + 2]) <= self.known and pair not in self._trained:
                 s = self.match(pair)
                 if s is not None:
                     out.append((s.concept, s))
@@ -225,6 +226,3 @@ class Lexicon:
         word such as "plate"), else None."""
         concept = sub.concept if sub is not None else self._word_concept.get(word)
         return concept if concept is not None and self.kinds[concept] == "object" else None
-
-    def _is_trained(self, words: str) -> bool:
-        return any(words in ws for ws in self.concepts.values())

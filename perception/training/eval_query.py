@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 from perception.capture import Capture, View
 from perception.instances import InstanceConfig
-from perception.language import build_lexicon
 from perception.localizer import Localizer, LocalizerConfig
 from perception.result import LocateResult
 
@@ -76,18 +75,15 @@ class Evaluator:
 
         instances = instances or InstanceConfig()
         self.variants = list(variants)
-        # strict: a table must not silently lose the lexicon where WordNet is missing
-        lexicon = None  # built once and shared
-        if any(v.lexicon for v in self.variants):
-            lexicon = build_lexicon(backbone.vocabulary, "wordnet")
         self.localizers: dict[tuple[str, str], Localizer] = {}
         for var in self.variants:
             dec = "none" if var.decoder is None else "gasa"
             for g in GEOMETRIES if var.posefree else GEOMETRIES[:1]:
+                # "wordnet" is strict: a table never silently loses the lexicon
                 lex = "wordnet" if var.lexicon else "none"
                 cfg = LocalizerConfig(decoder=dec, geometry=g, instances=instances, lexicon=lex)
                 self.localizers[var.name, g] = Localizer(
-                    backbone, var.decoder, build_provider(g), cfg, lexicon if var.lexicon else None
+                    backbone, var.decoder, build_provider(g), cfg
                 )
 
     def run(self, var: Variant, ctx: SceneContext, geometry: str, text: str) -> LocateResult:

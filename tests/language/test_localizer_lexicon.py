@@ -24,6 +24,20 @@ def _capture(n=2, hw=(32, 32)):
     return Capture(tuple(views))
 
 
+def _checkpoint_with_vocabulary(tmp_path):
+    """A random-weight sim backbone checkpoint that lists VOCAB as its trained words."""
+    import torch
+
+    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
+
+    torch.manual_seed(0)
+    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
+    blob = torch.load(path, weights_only=True)
+    blob["vocabulary"] = VOCAB
+    torch.save(blob, path)
+    return path
+
+
 class _Recording:
     """Wraps a backbone and records the phrases its text encoder gets."""
 
@@ -80,15 +94,7 @@ def test_without_a_lexicon_phrases_go_in_unchanged(backbone):
 def test_from_config_builds_the_lexicon_from_the_checkpoint_vocabulary(
     tmp_path, wordnet_root, monkeypatch
 ):
-    import torch
-
-    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
-
-    torch.manual_seed(0)
-    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
-    blob = torch.load(path, weights_only=True)
-    blob["vocabulary"] = VOCAB
-    torch.save(blob, path)
+    path = _checkpoint_with_vocabulary(tmp_path)
     monkeypatch.setenv("WNSEARCHDIR", str(wordnet_root))
     cfg = LocalizerConfig(backbone_checkpoint=str(path), lexicon="wordnet")
     loc = Localizer.from_config(cfg)
@@ -128,16 +134,10 @@ def test_the_shipped_backbone_lists_the_words_it_was_trained_on():
 def test_injected_parts_get_the_lexicon_the_config_asks_for(tmp_path, wordnet_root, monkeypatch):
     """Episodes build the Localizer from parts: the backbone's vocabulary still brings the
     lexicon (config lexicon='auto'), and lexicon='none' still turns it off."""
-    import torch
-
-    from perception.backbones.sim_backbone import SimBackbone, SimBackboneNet, save_checkpoint
+    from perception.backbones.sim_backbone import SimBackbone
     from perception.geometry import build_provider
 
-    torch.manual_seed(0)
-    path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
-    blob = torch.load(path, weights_only=True)
-    blob["vocabulary"] = VOCAB
-    torch.save(blob, path)
+    path = _checkpoint_with_vocabulary(tmp_path)
     monkeypatch.setenv("WNSEARCHDIR", str(wordnet_root))
     bb = SimBackbone(checkpoint=path)
     on = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig())

@@ -7,23 +7,29 @@ import numpy as np
 from perception.training import calibrate_localizer as cl
 
 
+def _named_phrases(scene, views) -> dict[bytes, set[str]]:
+    """{first view's pixels: every training phrase that names an object visible in ``views``}."""
+    from perception.training.vocab import load_vocabulary
+
+    vocab, objs, phrases = load_vocabulary(), scene.objects_in(views), set()
+    for i in np.flatnonzero(objs.visible):
+        for cw in vocab.class_words(objs.cls[i], "train"):
+            phrases.add(cw)
+            phrases.update(f"{w} {cw}" for w in vocab.color_words(objs.color[i], "train"))
+    return {scene.rgb[views[0]].tobytes(): phrases}
+
+
 def test_calibration_labels_every_phrase_and_keeps_the_best_separating_rule(
     synth_data, small_backbone, monkeypatch
 ):
     from perception.training.data import ShardStore
     from perception.training.eval_query import RIG_VIEWS
-    from perception.training.vocab import load_vocabulary
 
     # per scene (keyed by its first view), the phrases that name a visible object
-    vocab, named = load_vocabulary(), {}
+    named = {}
     for k in range(len(ShardStore(synth_data))):
         for scene in ShardStore(synth_data).scenes(k):
-            objs, phrases = scene.objects_in(RIG_VIEWS), set()
-            for i in np.flatnonzero(objs.visible):
-                for cw in vocab.class_words(objs.cls[i], "train"):
-                    phrases.add(cw)
-                    phrases.update(f"{w} {cw}" for w in vocab.color_words(objs.color[i], "train"))
-            named[scene.rgb[RIG_VIEWS[0]].tobytes()] = phrases
+            named.update(_named_phrases(scene, RIG_VIEWS))
     seen = []
 
     def values(loc, capture, phrase):  # a rule that separates named objects from absent ones
@@ -64,17 +70,11 @@ def test_free_views_get_their_own_threshold_for_a_moving_camera(
     too: where objects look less confident there, their threshold is lower."""
     from perception.training.data import ShardStore
     from perception.training.eval_query import RIG_VIEWS
-    from perception.training.vocab import load_vocabulary
 
-    vocab, named = load_vocabulary(), {}
+    named = {}
     for scene in ShardStore(synth_data_8views).scenes(0):
         for views in (RIG_VIEWS, cl.FREE_VIEWS):
-            objs, phrases = scene.objects_in(views), set()
-            for i in np.flatnonzero(objs.visible):
-                for cw in vocab.class_words(objs.cls[i], "train"):
-                    phrases.add(cw)
-                    phrases.update(f"{w} {cw}" for w in vocab.color_words(objs.color[i], "train"))
-            named[scene.rgb[views[0]].tobytes()] = phrases
+            named.update(_named_phrases(scene, views))
 
     def values(loc, capture, phrase):
         moving = capture.views[0].name == f"v{cl.FREE_VIEWS[0]}"

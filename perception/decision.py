@@ -40,11 +40,29 @@ def decide(
     rule: str,
     convention: SpatialConvention,
     ambiguity_margin: float,
+    candidate_threshold: float | None = None,
 ) -> Decision:
     """parsed: a ParsedQuery; targets / refs: instances of the target / reference phrase (best
     score first; refs empty when the reference is absent); presence: the target's value by the
     presence ``rule``, absent below ``threshold``; a plain query whose runner-up instance
-    scores within ``ambiguity_margin`` of the best is ambiguous."""
+    scores within ``ambiguity_margin`` of the best is ambiguous.
+
+    candidate_threshold: when the instances' scores are themselves presence values (the
+    instance-consensus rule), an instance below it is by that same calibrated rule not the
+    object, so it is no candidate for spatial selection either: otherwise a weak false
+    positive (a cube half-read as a sphere) wins "the smallest sphere" or "the cup near the
+    plate". The returned indices still index ``targets`` / ``refs``."""
+    if candidate_threshold is not None:
+        keep = [i for i, t in enumerate(targets) if t.score >= candidate_threshold]
+        keep_r = [i for i, r in enumerate(refs) if r.score >= candidate_threshold]
+        d = decide(
+            parsed, [targets[i] for i in keep], [refs[i] for i in keep_r], presence,
+            threshold, rule, convention, ambiguity_margin,
+        )  # fmt: skip
+        return d._replace(
+            index=None if d.index is None else keep[d.index],
+            reference_index=None if d.reference_index is None else keep_r[d.reference_index],
+        )
     if presence < threshold or not targets:
         why = (
             f"presence {presence:.2f} < {threshold:.3f}, {rule}"

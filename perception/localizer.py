@@ -335,6 +335,7 @@ class Localizer:
         decision = decide(
             parsed, targets, refs, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,
+            threshold if rule == INSTANCE_CONSENSUS else None,
         )  # fmt: skip
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start

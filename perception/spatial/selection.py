@@ -18,8 +18,9 @@ Relations: the target must beat the reference by ``relation_margin_m`` along the
 (left_of: target.y > ref.y + margin, ...); on_top_of also needs xy overlap (half extents, or
 ``on_top_radius_m`` without extents); near has no threshold. Among the (target, reference) pairs
 that satisfy it, the pair with the smallest 3D distance wins; with ``reference_scores`` only the
-best-scoring reference is used. A target at the reference's own place (< 1 mm) is never paired
-with it. ``ambiguous`` is set when the runner-up is within ``tie_margin_m`` (sizes: within
+best-scoring reference is used. A target that is the reference object itself (centres within
+half the smaller box's thinnest side; without extents, 1 mm) is never paired with it.
+``ambiguous`` is set when the runner-up is within ``tie_margin_m`` (sizes: within
 ``size_tie_ratio``), or for mid_depth with an even count. ``index`` None = nothing satisfies it.
 """
 
@@ -197,6 +198,16 @@ def _overlap(t: np.ndarray, r: np.ndarray, te, re_, conv: SpatialConvention) -> 
     return np.linalg.norm(d, axis=1) <= conv.on_top_radius_m
 
 
+def _same_object(dist: np.ndarray, te, re_) -> np.ndarray:
+    """Target candidates that are the reference object itself, detected by both phrases (a
+    block half-read as a sphere): centres closer than half the smaller box's thinnest side,
+    which two distinct objects, standing apart, cannot be. Without extents: within 1 mm."""
+    if te is None or re_ is None:
+        return dist <= 1e-3
+    thin = np.minimum(np.asarray(te).min(axis=1), np.asarray(re_).min())
+    return dist < np.maximum(0.5 * thin, 1e-3)
+
+
 def select_by_relation(
     targets: Candidates,
     references: Candidates,
@@ -219,7 +230,7 @@ def select_by_relation(
         re_ = None if references.extents_m is None else np.asarray(references.extents_m)[j]
         ok = _satisfies(relation, t, r[j], convention, _overlap(t, r[j], te, re_, convention))
         dist = np.linalg.norm(t - r[j], axis=1)
-        ok &= dist > 1e-3  # never pair an instance with itself
+        ok &= ~_same_object(dist, te, re_)
         pairs += [(float(dist[i]), int(i), j) for i in np.flatnonzero(ok)]
     if not pairs:
         return Selection(None, relation, None, False, reason=f"no target is {relation} a reference")

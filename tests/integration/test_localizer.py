@@ -167,6 +167,36 @@ def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
     assert single.status == "not_found" and single.presence_prob == pytest.approx(0.5, abs=0.02)
 
 
+def test_instances_below_the_presence_threshold_are_no_selection_candidates():
+    import dataclasses
+
+    import torch
+
+    from perception.backbones import build_backbone
+    from perception.geometry import build_provider
+    from perception.localizer import INSTANCE_CONSENSUS
+
+    bb = build_backbone("sim")
+    bb.presence_rule, bb.presence_threshold = INSTANCE_CONSENSUS, 0.7
+    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    one = _capture(1).views[0]
+    cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(3)))  # one pose
+    real = bb.condition
+
+    def two_blobs(image, text):  # a big blob in every view, a small one in two views of three
+        out = real(image, text)
+        logits = torch.full_like(out.mask_logits, -10.0)
+        logits[:, 0:5, 0:5] = 10.0
+        logits[:2, 26:28, 2:4] = 10.0
+        return dataclasses.replace(out, mask_logits=logits)
+
+    bb.condition = two_blobs
+    res = loc.locate(cap, "the smallest box")
+    weak, strong = sorted(c.score for c in res.candidates)
+    assert 0.5 < weak < 0.7 and strong > 0.99  # the small blob's consensus is below 0.7 ...
+    assert res.status == "found" and res.candidates[res.chosen_index].score > 0.99  # ... so not it
+
+
 def test_capture_content_key_follows_content_not_identity():
     import dataclasses
 

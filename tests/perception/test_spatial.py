@@ -314,3 +314,22 @@ def test_selection_picks_the_same_object_whatever_the_candidate_order(pts, crite
     a = select_by_criterion(Candidates(c), criterion)
     b = select_by_criterion(Candidates(c[perm]), criterion)
     assert perm[b.index] == a.index and a.value == b.value
+
+
+def test_the_reference_itself_read_by_the_target_phrase_is_never_its_target():
+    # a 5 cm block is the reference; the target phrase ("sphere") also half-detected it, 3 mm
+    # off: that candidate is the block itself, so the real sphere 10 cm away is "near" it
+    block = Candidates(np.array([[0.54, 0.02, 0.026]]), extents_m=np.array([[0.05, 0.05, 0.05]]))
+    spheres = Candidates(
+        np.array([[0.542, 0.018, 0.026], [0.51, 0.12, 0.033]]),
+        extents_m=np.array([[0.05, 0.05, 0.05], [0.065, 0.065, 0.065]]),
+    )
+    assert select_by_relation(spheres, block, "near").index == 1
+    # without extents only an exact repeat (< 1 mm) is the same object
+    bare = select_by_relation(
+        spheres._replace(extents_m=None), block._replace(extents_m=None), "near"
+    )
+    assert bare.index == 0
+    # two distinct objects standing side by side are still paired
+    cube = Candidates(np.array([[0.60, 0.02, 0.026]]), extents_m=np.array([[0.05, 0.05, 0.05]]))
+    assert select_by_relation(cube, block, "near").index == 0

@@ -7,10 +7,11 @@ collision). Render settings trade tessellation for software-rendering speed (see
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 from sim.cameras import add_camera
-from sim.objects import Vocabulary, add_object_body
+from sim.objects import Vocabulary, add_object_body, load_vocabulary
 from sim.scene import SceneConfig
 
 
@@ -137,3 +138,27 @@ def build_arena(cfg: SceneConfig, vocab: Vocabulary) -> BuiltArena:
                 )
             cams[c.name] = add_camera(mount, c)
     return BuiltArena(a, arm, base, cams, aux)
+
+
+class BaseModel(NamedTuple):
+    """A composed scene without objects: MJCF text, assets and the compiled names of its parts."""
+
+    xml: str
+    assets: dict
+    cameras: dict  # rig name -> compiled camera name
+    aux_camera: str
+    robot_base: str | None
+
+
+@functools.lru_cache(maxsize=16)
+def base_model(cfg: SceneConfig) -> BaseModel:
+    """MJCF of a scene without objects, composed once (dm_control's composition costs ~0.3 s;
+    objects are then added per world through MjSpec, which compiles in ~20 ms)."""
+    built = build_arena(cfg, load_vocabulary())
+    return BaseModel(
+        built.arena.to_xml_string(),
+        built.arena.get_assets(),
+        {name: el.full_identifier for name, el in built.cameras.items()},
+        built.aux_camera.full_identifier,
+        None if built.robot_base is None else built.robot_base.full_identifier,
+    )

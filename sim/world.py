@@ -8,7 +8,6 @@ floor), i + 1 = the i-th object of ``World.objects`` (``id_to_name``).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from pathlib import Path
 from typing import NamedTuple
@@ -16,12 +15,12 @@ from typing import NamedTuple
 import numpy as np
 
 from perception.capture import Capture, View
-from sim.arena import build_arena
+from sim.arena import base_model
 from sim.cameras import RenderedView, RendererPool
+from sim.ground_truth import ObjectState, read_object_state
 from sim.objects import (
     add_object_to_spec,
     class_geoms,
-    geom_aabb_half_extents,
     geoms_aabb,
     load_vocabulary,
 )
@@ -30,71 +29,12 @@ from sim.scene import SceneConfig, load_scene, resolve_objects
 SETTLE_S = 0.2  # objects are placed on the table exactly; this lets contacts come to rest
 
 
-class ObjectState(NamedTuple):
-    """Ground truth of one object (world frame, metres).
-
-    pos_world (3,), quat_wxyz (4,): body frame (footprint centre at the table top when resting);
-    center_world (3,): centre of the object's bounding box in its own frame, in world coordinates;
-    aabb_min_world, aabb_max_world (3,): exact world axis-aligned bounds of its primitives;
-    size_m (3,): extents in the object frame; rest_center_z_m: centre height after reset.
-    """
-
-    name: str
-    cls: str
-    color: str
-    instance_id: int
-    pos_world: np.ndarray
-    quat_wxyz: np.ndarray
-    T_world_obj: np.ndarray
-    center_world: np.ndarray
-    aabb_min_world: np.ndarray
-    aabb_max_world: np.ndarray
-    size_m: np.ndarray
-    rest_center_z_m: float
-
-    def to_json(self) -> dict:
-        return {
-            "name": self.name,
-            "class": self.cls,
-            "color": self.color,
-            "id": self.instance_id,
-            "pos_world": self.pos_world.tolist(),
-            "quat_wxyz": self.quat_wxyz.tolist(),
-            "center_world": self.center_world.tolist(),
-            "aabb_min_world": self.aabb_min_world.tolist(),
-            "aabb_max_world": self.aabb_max_world.tolist(),
-            "size_m": self.size_m.tolist(),
-        }
-
-
 class SimCapture(NamedTuple):
     """A capture plus per-view instance masks (H, W) int32 and the id -> object name table."""
 
     capture: Capture
     masks: dict[str, np.ndarray]
     id_to_name: dict[int, str]
-
-
-class _BaseModel(NamedTuple):
-    xml: str
-    assets: dict
-    cameras: dict  # rig name -> compiled camera name
-    aux_camera: str
-    robot_base: str | None
-
-
-@functools.lru_cache(maxsize=16)
-def _base_model(cfg: SceneConfig, builder) -> _BaseModel:
-    """MJCF of a scene without objects, composed once (dm_control's composition costs ~0.3 s;
-    objects are then added per world through MjSpec, which compiles in ~20 ms)."""
-    built = builder(cfg, load_vocabulary())
-    return _BaseModel(
-        built.arena.to_xml_string(),
-        built.arena.get_assets(),
-        {name: el.full_identifier for name, el in built.cameras.items()},
-        built.aux_camera.full_identifier,
-        None if built.robot_base is None else built.robot_base.full_identifier,
-    )
 
 
 class World:
@@ -115,7 +55,7 @@ class World:
 
         self.config, self.seed = cfg, seed
         self._vocab = load_vocabulary()
-        base = _base_model(dataclasses.replace(cfg, objects=(), sample=None), build_arena)
+        base = base_model(dataclasses.replace(cfg, objects=(), sample=None))
         spec = mujoco.MjSpec.from_string(base.xml, assets=base.assets)
         for o in cfg.objects:
             cls, rgb = self._vocab.classes[o.cls], self._vocab.colors[o.color]
@@ -333,35 +273,15 @@ class World:
         return name
 
     def object_state(self, name: str) -> ObjectState:
-        import mujoco
-
         self._check_name(name)
-        b, d = self._obj_body[name], self.data
         spec = next(o for o in self.objects if o.name == name)
-        geoms = self._obj_geoms[name]
-        T = np.eye(4)
-        T[:3, :3] = d.xmat[b].reshape(3, 3)
-        T[:3, 3] = d.xpos[b]
-        lo_w, hi_w = [], []
-        for g, gid in zip(geoms, self._obj_geom_ids[name], strict=True):
-            h = geom_aabb_half_extents(g.kind, g.size, d.geom_xmat[gid].reshape(3, 3))
-            lo_w.append(d.geom_xpos[gid] - h)
-            hi_w.append(d.geom_xpos[gid] + h)
-        lo, hi = geoms_aabb(geoms)
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, d.xmat[b])
-        return ObjectState(
-            name,
-            spec.cls,
-            spec.color,
+        return read_object_state(
+            self.data,
+            spec,
             self.objects.index(spec) + 1,
-            d.xpos[b].copy(),
-            q,
-            T,
-            T[:3, :3] @ (0.5 * (lo + hi)) + T[:3, 3],
-            np.min(lo_w, 0),
-            np.max(hi_w, 0),
-            hi - lo,
+            self._obj_body[name],
+            self._obj_geoms[name],
+            self._obj_geom_ids[name],
             self._rest_z.get(name, float("nan")),
         )
 

@@ -71,6 +71,12 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
+        "--default-only",
+        action="store_true",
+        help="only the shipped default's row (backbone alone, with the lexicon): a quick check, "
+        "e.g. of a selection change on training scenes with --data data/train --phrasing train",
+    )
+    parser.add_argument(
         "--min-score",
         type=float,
         default=0.3,
@@ -264,11 +270,14 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     backbone = SimBackbone(checkpoint=ck / "sim_backbone.pt")
-    variants = [
-        Variant("backbone alone", None, posefree=True),
-        Variant("backbone alone, no lexicon", None, lexicon=False),
-        Variant("full", load_decoder(str(ck / "gasa_decoder.pt")), posefree=True),
-    ]
+    variants = [Variant("backbone alone", None, posefree=True)]
+    if args.default_only and args.ablation:
+        raise ValueError("--default-only runs no decoder: drop --ablation")
+    if not args.default_only:
+        variants += [
+            Variant("backbone alone, no lexicon", None, lexicon=False),
+            Variant("full", load_decoder(str(ck / "gasa_decoder.pt")), posefree=True),
+        ]
     for spec in args.ablation:
         name, _, path = spec.partition("=")
         if not path:
@@ -284,7 +293,7 @@ def run(args) -> int:
         load_vocabulary(),
         phrasing=args.phrasing,
     )
-    res["checkpoints"] = str(ck)
+    res["checkpoints"], res["data"] = str(ck), str(args.data)
     (out / "metrics.json").write_text(json.dumps(res, indent=1))
     (out / "metrics.md").write_text(write_markdown(res))
     print((out / "metrics.md").read_text())

@@ -36,7 +36,8 @@ def _fmt(mean: float, std: float, pct: bool = False) -> str:
 def write_markdown(res: dict) -> str:
     v = res["variants"]
     lines = [
-        f"# Perception evaluation ({res['scenes']} val scenes, 4 rig views, "
+        f"# Perception evaluation ({res['scenes']} scenes of {res.get('data', 'data/val')}, "
+        "4 rig views, "
         f"{res.get('phrasing', 'val')} phrasing, seeds {res['seeds']}; mean ± std over seeds)",
         "",
     ]

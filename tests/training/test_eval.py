@@ -132,3 +132,24 @@ def test_localizer_helper_builds_the_pixel_inputs_the_decoder_was_trained_with()
             o.pixel_embed, pts[:, 1::2, 1::2], ok[:, 1::2, 1::2], mode, o.mask_logits
         )
         assert torch.allclose(got, want, atol=1e-6)
+
+
+def test_default_only_evaluates_just_the_shipped_default(synth_data, tmp_path):
+    import argparse
+    import json
+
+    from perception.training import eval as ev_mod
+
+    ap = argparse.ArgumentParser()
+    ev_mod.add_arguments(ap)
+    base = ["--data", str(synth_data), "--scenes", "1", "--seeds", "0", "--threads", "1"]
+    args = ap.parse_args(
+        [*base, "--posefree-scenes", "0", "--default-only", "--out", str(tmp_path)]
+    )
+    assert ev_mod.run(args) == 0
+    res = json.loads((tmp_path / "metrics.json").read_text())
+    assert list(res["variants"]) == ["backbone alone"] and res["data"] == str(synth_data)
+    assert f"scenes of {synth_data}" in (tmp_path / "metrics.md").read_text()
+    bad = ap.parse_args([*base, "--default-only", "--ablation", "x=y.pt", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="default-only"):
+        ev_mod.run(bad)

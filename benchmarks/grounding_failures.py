@@ -4,8 +4,11 @@ Runs the eval protocol's queries (``triangulang eval-perception``: the same scen
 query sampler) through the default Localizer (backbone alone, WordNet lexicon, calibrated
 geometry) and prints every query that is not correctly grounded with the Localizer's status,
 message and substitutions, then, for every held-out word, in how many of its queries it failed.
+With ``--without WORD ...`` it also prints the protocol's main metrics over all queries and over
+the queries that contain none of those words: a diagnostic of what the words cost, not a score.
 
     .venv/bin/python benchmarks/grounding_failures.py [--phrasing val|train] [--scenes 100]
+        [--without amber lime]
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import torch
 
 from perception.backbones.sim_backbone import SimBackbone
 from perception.training.data import ShardStore
-from perception.training.eval import score_query
+from perception.training.eval import score_query, summarize
 from perception.training.eval_query import RIG_VIEWS, Evaluator, SceneContext, Variant
 from perception.training.queries import KINDS, sample_query
 from perception.training.vocab import load_vocabulary
@@ -32,6 +35,7 @@ def main() -> None:
     ap.add_argument("--phrasing", default="val", choices=["val", "train"])
     ap.add_argument("--scenes", type=int, default=100)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--without", nargs="*", default=[], metavar="WORD")
     args = ap.parse_args()
     torch.set_num_threads(1)
     vocab = load_vocabulary()
@@ -39,6 +43,7 @@ def main() -> None:
     ev = Evaluator(SimBackbone(checkpoint=args.checkpoint), [Variant("default")])
     total, failed = Counter(), Counter()
     n = n_fail = 0
+    recs: list[tuple[set, dict]] = []
     for scene in islice(ShardStore(args.data).iter_scenes(), args.scenes):
         ctx = SceneContext(scene, posefree=False)
         objs = scene.objects_in(RIG_VIEWS)
@@ -54,8 +59,10 @@ def main() -> None:
                 if q is None:
                     continue
                 res = ev.run(ev.variants[0], ctx, "calibrated", q.text)
-                ok = score_query(ctx, q, res, "calibrated", tuple(held))["ground_ok"]
+                rec = score_query(ctx, q, res, "calibrated", tuple(held))
+                ok = rec["ground_ok"]
                 words = set(q.text.split()) & held
+                recs.append((set(q.text.split()), rec))
                 n += 1
                 total.update(words)
                 if not ok:
@@ -67,6 +74,17 @@ def main() -> None:
     print("held-out word: failed / queries with it")
     for w, t in total.most_common():
         print(f"  {w:10s} {failed[w]:3d} / {t}")
+    if args.without:
+        drop = set(args.without)
+        keys = ("miou", "oracle_gap", "grounding", "grounding_qualifier", "grounding_relation")
+        keys += ("absent_rejected", "false_rejection")
+        for label, rs in (
+            ("all queries", [r for _, r in recs]),
+            (f"without {' / '.join(sorted(drop))}", [r for w, r in recs if not w & drop]),
+        ):
+            m = summarize(rs)
+            cells = ", ".join(f"{k} {m[k]:.3f}" for k in keys)
+            print(f"{label} (n={len(rs)}): {cells}")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,11 @@ class InstanceConfig:
     blob is cut where neighbouring pixels lie farther apart than this in 3D (split_by_depth),
     0 disables [m]; min_views: a consensus score divides by at least this many views (with
     cameras it divides by the views that could see the object), so one view alone, however
-    confident, is never full evidence."""
+    confident, is never full evidence; consistency_tol_m: with cameras, a member mask loses the
+    pixels the instance's other member views see outside their masks (perception.consistency:
+    a blob spanning two touching objects in one view, a mask bleeding onto a neighbour); a
+    3D point is seen by a view when that view's pixel lies within this distance of it, 0
+    disables [m]."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -42,13 +46,14 @@ class InstanceConfig:
     min_relative_score: float = 0.5
     depth_gap_m: float = 0.02
     min_views: int = 2
+    consistency_tol_m: float = 0.015
 
     def __post_init__(self) -> None:
         for name in ("score_threshold", "mask_threshold", "duplicate_iou", "min_relative_score"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
-        if self.depth_gap_m < 0:
-            raise ValueError("InstanceConfig.depth_gap_m must be >= 0")
+        if self.depth_gap_m < 0 or self.consistency_tol_m < 0:
+            raise ValueError("InstanceConfig.depth_gap_m and consistency_tol_m must be >= 0")
         if self.min_views < 1:
             raise ValueError("InstanceConfig.min_views must be >= 1")
         if self.merge_radius_m <= 0 or self.min_pixels < 1:
@@ -122,7 +127,9 @@ def build_instances(
     probs: (N, Q, H, W) mask probabilities; scores: (N, Q) confidences in [0, 1];
     points: (N, H, W, 3) [m] in one frame; valid: (N, H, W) bool; plane: support plane or None;
     K (N, 3, 3) / T_world_cam (N, 4, 4) in the points' frame, optional: with them an instance's
-    consensus counts only the views that could see it (``seeing_views``), else all N views.
+    consensus counts only the views that could see it (``seeing_views``), else all N views, and
+    its member masks are made consistent across views (``consistency_tol_m``; the members'
+    ``probs`` are zeroed, in place, where their masks were cut).
     """
     N, Q, H, W = probs.shape
     if scores.shape != (N, Q) or points.shape != (N, H, W, 3) or valid.shape != (N, H, W):
@@ -172,6 +179,9 @@ def build_instances(
         else:
             best.append(p)
 
+    if K is not None and T_world_cam is not None and config.consistency_tol_m > 0:
+        for g in groups:
+            _make_consistent(g, probs, points, valid, K, T_world_cam, config)
     out = []
     for g in groups:
         view_c: list[np.ndarray | None] = [None] * N
@@ -215,6 +225,27 @@ def build_instances(
     if out:
         out = [i for i in out if i.score >= config.min_relative_score * out[0].score]
     return out
+
+
+def _make_consistent(group, probs, points, valid, K, T_world_cam, config) -> None:
+    """Cut each member's mask to what the group's other views agree with (perception.
+    consistency); zeroes ``probs`` of the member outside its new mask (the result's masks)."""
+    if len(group) < 2:
+        return
+    from perception.consistency import consistent_masks
+
+    masks = consistent_masks(
+        [m.mask for m in group], [m.view for m in group], points, valid, K, T_world_cam,
+        config.consistency_tol_m,
+    )  # fmt: skip
+    for m, new in zip(group, masks, strict=True):
+        if new.sum() < config.min_pixels or new.sum() == m.mask.sum():
+            continue  # nothing cut, or too little left to replace the mask with
+        probs[m.view, m.query][m.mask & ~new] = 0.0
+        m.mask = new
+        pts = points[m.view][new]
+        m.center = np.median(pts, axis=0)
+        m.points = pts[:: max(1, len(pts) // 400)]
 
 
 def split_components(

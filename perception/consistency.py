@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from perception.geometry.base import project
+
 
 def consistent_masks(
     masks: list[np.ndarray],
@@ -44,13 +46,10 @@ def consistent_masks(
         for b, vb in enumerate(views):
             if b == a:
                 continue
-            R, t = T_world_cam[vb][:3, :3], T_world_cam[vb][:3, 3]
-            pc = (p - t) @ R  # R^T (p - t), row vectors
-            z = pc[:, 2]
-            idx = np.flatnonzero(z > 1e-3)
-            uv = (pc[idx] / z[idx, None]) @ K[vb].T
-            c = np.round(uv[:, 0]).astype(int)
-            r = np.round(uv[:, 1]).astype(int)
+            uv = project(p, K[vb], T_world_cam[vb]).uv  # NaN behind the camera
+            idx = np.flatnonzero(np.isfinite(uv[:, 0]))
+            c = np.round(uv[idx, 0]).astype(int)
+            r = np.round(uv[idx, 1]).astype(int)
             inside = (c >= 0) & (c < W) & (r >= 0) & (r < H)
             idx, r, c = idx[inside], r[inside], c[inside]
             seen = valid[vb][r, c] & (np.linalg.norm(points[vb][r, c] - p[idx], axis=1) < tol_m)

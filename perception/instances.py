@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.centroid import Plane, fused_centroid, view_centroid
+from perception.consistency import consistent_masks
 from perception.result import Instance
 
 
@@ -232,14 +233,13 @@ def _make_consistent(group, probs, points, valid, K, T_world_cam, config) -> Non
     consistency); zeroes ``probs`` of the member outside its new mask (the result's masks)."""
     if len(group) < 2:
         return
-    from perception.consistency import consistent_masks
-
     masks = consistent_masks(
         [m.mask for m in group], [m.view for m in group], points, valid, K, T_world_cam,
         config.consistency_tol_m,
     )  # fmt: skip
     for m, new in zip(group, masks, strict=True):
-        if new.sum() < config.min_pixels or new.sum() == m.mask.sum():
+        n = int(new.sum())
+        if n < config.min_pixels or n == m.mask.sum():
             continue  # nothing cut, or too little left to replace the mask with
         probs[m.view, m.query][m.mask & ~new] = 0.0
         m.mask = new

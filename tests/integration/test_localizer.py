@@ -134,10 +134,10 @@ def test_locate_cli_writes_masks_overlay_and_json(tmp_path):
     )
 
 
-def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
+def _consensus_localizer(n_views):
+    """A backbone-alone Localizer with the instance-consensus rule (threshold 0.7), and a
+    capture of ``n_views`` views sharing one pose."""
     import dataclasses
-
-    import torch
 
     from perception.backbones import build_backbone
     from perception.geometry import build_provider
@@ -147,7 +147,16 @@ def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
     bb.presence_rule, bb.presence_threshold = INSTANCE_CONSENSUS, 0.7
     loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     one = _capture(1).views[0]
-    cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(2)))  # one pose
+    cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(n_views)))
+    return bb, loc, cap
+
+
+def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
+    import dataclasses
+
+    import torch
+
+    bb, loc, cap = _consensus_localizer(2)
     real = bb.condition
     seen_in = {"views": (0, 1)}
 
@@ -172,15 +181,7 @@ def test_instances_below_the_presence_threshold_are_no_selection_candidates():
 
     import torch
 
-    from perception.backbones import build_backbone
-    from perception.geometry import build_provider
-    from perception.localizer import INSTANCE_CONSENSUS
-
-    bb = build_backbone("sim")
-    bb.presence_rule, bb.presence_threshold = INSTANCE_CONSENSUS, 0.7
-    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
-    one = _capture(1).views[0]
-    cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(3)))  # one pose
+    bb, loc, cap = _consensus_localizer(3)
     real = bb.condition
 
     def two_blobs(image, text):  # a big blob in every view, a small one in two views of three

@@ -13,6 +13,7 @@ import numpy as np
 
 from perception.centroid import Plane, fused_centroid, view_centroid
 from perception.consistency import consistent_masks
+from perception.geometry.base import project
 from perception.result import Instance
 
 
@@ -99,11 +100,8 @@ def sees(
     object casts no vote against it."""
     H, W = valid.shape
     sub = cloud_m[:: max(1, len(cloud_m) // n_samples)][:n_samples]
-    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    p_cam = (sub - t) @ R  # R^T (p - t), row vectors
-    z = p_cam[:, 2]
-    front = z > 1e-3
-    uv = (p_cam[front] / z[front, None]) @ K.T
+    proj = project(sub, K, T_world_cam)
+    uv = proj.uv[proj.z_cam_m > 1e-3]
     col, row = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
     inside = (col >= 0) & (col < W) & (row >= 0) & (row < H)
     col, row = col[inside], row[inside]

@@ -8,7 +8,7 @@ With ``--without WORD ...`` it also prints the protocol's main metrics over all 
 the queries that contain none of those words: a diagnostic of what the words cost, not a score.
 
     .venv/bin/python benchmarks/grounding_failures.py [--phrasing val|train] [--scenes 100]
-        [--without amber lime]
+        [--without block dish]
 """
 
 from __future__ import annotations

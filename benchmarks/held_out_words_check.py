@@ -1,8 +1,9 @@
 """How each held-out word reaches the sim backbone: through MiniLM alone, or the lexicon.
 
 The validation split names colours and classes with words no training query contains
-(``perception.training.vocab``: the first synonym of every colour and class). The sim backbone
-only ever saw the training words, so without help a held-out word can work at best when MiniLM
+(``perception.training.vocab``: by default the first synonym of every colour and class; orange
+and green hold none out). The sim backbone only ever saw the training words, so without help a
+held-out word can work at best when MiniLM
 puts it nearer the right training words than any other concept's. For every held-out word this
 prints its three nearest training words (cosine of the pooled, normalised sentence embeddings),
 whether the nearest one names the right colour / class, and what the Localizer's WordNet
@@ -27,18 +28,16 @@ def main() -> None:
     enc = MiniLMTextEncoder()
     lexicon = Lexicon(vocab.trained_words(), WordNet())
     groups = (
-        ("colour", vocab.colors, vocab.color_synonyms, vocab.color_words),
-        ("class", vocab.classes, vocab.class_synonyms, vocab.class_words),
+        ("colour", vocab.colors, vocab.color_words),
+        ("class", vocab.classes, vocab.class_words),
     )
-    for kind, names, synonyms, words_of in groups:
+    for kind, names, words_of in groups:
         # every training word of this kind, with the concept it names
         train = [(w, n) for n in names for w in words_of(n, "train")]
         E = enc.encode([w for w, _ in train]).pooled
-        right = lex_right = lex_wrong = 0
-        for n in names:
-            if not synonyms[n]:
-                continue
-            held = synonyms[n][0]
+        right = lex_right = lex_wrong = n_held = 0
+        for n, held in [(c, w) for c in names for w in vocab.held_out_of(c)]:
+            n_held += 1
             sims = (E @ enc.encode([held]).pooled.T)[:, 0]
             top = sims.topk(3)
             best = train[int(top.indices[0])][1]
@@ -52,9 +51,9 @@ def main() -> None:
             lex_wrong += sub is not None and sub.concept != n
             print(f"{kind:6s} {held!r:12s} -> {n:7s} MiniLM nearest: {near}  {verdict}")
             print(f"{'':6s} {'':12s}    {'':7s} lexicon: {lex}")
-        print(f"{kind}: MiniLM's nearest training word is right for {right} of {len(names)}")
+        print(f"{kind}: MiniLM's nearest training word is right for {right} of {n_held}")
         print(f"{kind}: the lexicon maps {lex_right} right, {lex_wrong} wrong, ", end="")
-        print(f"leaves {len(names) - lex_right - lex_wrong} unchanged\n")
+        print(f"leaves {n_held - lex_right - lex_wrong} unchanged\n")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,14 @@
 # Object vocabulary: colours and classes the scenes may use (sim/objects.py builds the shapes).
 #
 # colors.<name>.rgb: linear RGB in [0, 1]; synonyms: words perception may map to this colour.
+# held_out (colours and classes): the synonyms that no training query uses and the validation
+#   split tests (perception/training/vocab.py); by default the first synonym.
+#   Orange and green hold none out. Their first synonyms were *amber* and *lime*, and neither
+#   names one of these eight colours by the references (benchmarks/colour_words_check.py):
+#   WordNet 3.0 calls amber "a deep yellow color" (the gloss of gold, which we call yellow),
+#   the xkcd colour survey puts it between orange and yellow (CIEDE2000 21.4 vs 24.0); WordNet
+#   has no colour sense of lime, and the survey puts it nearer yellow than green (14.8 vs 22.2).
+#   Labelled orange and green, their queries tested a coin flip, so they are no synonyms here.
 # classes.<name>:
 #   synonyms: words perception may map to this class.
 #   mass_kg: total mass at size 1.0 (scales with size**3).
@@ -15,10 +23,10 @@
 
 colors:
   red:    {rgb: [0.80, 0.08, 0.08], synonyms: [crimson, scarlet, ruby, cherry]}
-  green:  {rgb: [0.10, 0.65, 0.15], synonyms: [lime, emerald, olive]}
+  green:  {rgb: [0.10, 0.65, 0.15], synonyms: [emerald, olive], held_out: []}
   blue:   {rgb: [0.10, 0.25, 0.85], synonyms: [navy, azure, cobalt, sky blue]}
   yellow: {rgb: [0.95, 0.85, 0.10], synonyms: [golden, lemon, gold]}
-  orange: {rgb: [0.95, 0.50, 0.05], synonyms: [amber, tangerine]}
+  orange: {rgb: [0.95, 0.50, 0.05], synonyms: [tangerine], held_out: []}
   purple: {rgb: [0.50, 0.15, 0.65], synonyms: [violet, magenta, lilac, lavender]}
   white:  {rgb: [0.92, 0.92, 0.90], synonyms: [ivory, cream, snow]}
   black:  {rgb: [0.06, 0.06, 0.07], synonyms: [dark, ebony, charcoal, jet]}

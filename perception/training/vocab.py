@@ -3,7 +3,8 @@ the held-out parts that only the validation split uses.
 
 Held out from training (never in a training query text; the objects themselves still appear):
 - the first synonym of every colour and class in ``scenes/objects.yaml`` (so "crimson" for red
-  and "cup" for mug, the issue's examples);
+  and "cup" for mug, the issue's examples), or the words an entry lists under ``held_out``
+  (orange and green list none: see the note in that file);
 - one colour-class combination per class and per colour (``HELD_OUT_COMBOS``, a Latin square);
 - reworded spatial phrases: for every qualifier criterion and relation, the phrases listed in
   ``VAL_QUALIFIER_PHRASES`` / ``VAL_RELATION_PHRASES`` (all parse to the same criterion).
@@ -13,7 +14,7 @@ The vocabulary is read from ``scenes/objects.yaml`` (data, not sim code) or give
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -95,12 +96,15 @@ VAL_RELATION_PHRASES: dict[str, tuple[str, ...]] = {
 
 @dataclass(frozen=True)
 class Vocabulary:
-    """colors / classes: canonical names in the shards' order; *_synonyms: name -> words."""
+    """colors / classes: canonical names in the shards' order; *_synonyms: name -> words;
+    held_out: name -> its held-out synonyms, for the names that override the default (the
+    first synonym)."""
 
     colors: tuple[str, ...]
     classes: tuple[str, ...]
     color_synonyms: dict[str, tuple[str, ...]]
     class_synonyms: dict[str, tuple[str, ...]]
+    held_out: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for c in self.colors:
@@ -109,6 +113,13 @@ class Vocabulary:
         for c in self.classes:
             if c not in self.class_synonyms:
                 raise ValueError(f"class {c!r} has no synonyms entry")
+        synonyms = {**self.color_synonyms, **self.class_synonyms}
+        for name, words in self.held_out.items():
+            if name not in synonyms:
+                raise ValueError(f"held_out names {name!r}, which is no colour or class")
+            stray = set(words) - set(synonyms[name])
+            if stray:
+                raise ValueError(f"{name}: held-out words {sorted(stray)} are not its synonyms")
 
     def color_words(self, color: str, split: str) -> tuple[str, ...]:
         """Words that may name ``color`` in ``split`` (val: the name and every synonym; train:
@@ -134,12 +145,17 @@ class Vocabulary:
             "object": {c: list(self.class_words(c, "train")) for c in self.classes},
         }
 
+    def held_out_of(self, name: str) -> tuple[str, ...]:
+        """The held-out synonyms of one colour or class: its ``held_out`` words, by default its
+        first synonym."""
+        synonyms = self.color_synonyms.get(name, self.class_synonyms.get(name))
+        if synonyms is None:
+            raise ValueError(f"{name!r} is no colour or class")
+        return self.held_out.get(name, synonyms[:1])
+
     def held_out_words(self) -> tuple[str, ...]:
-        """The words no training query contains (first synonyms)."""
-        return tuple(
-            [self.color_synonyms[c][0] for c in self.colors if self.color_synonyms[c]]
-            + [self.class_synonyms[c][0] for c in self.classes if self.class_synonyms[c]]
-        )
+        """The words no training query contains, colours first."""
+        return tuple(w for c in (*self.colors, *self.classes) for w in self.held_out_of(c))
 
 
 def _check_split(split: str) -> None:
@@ -157,9 +173,11 @@ def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
     raw = yaml.safe_load(text)
     colors = tuple(sorted(raw["colors"]))
     classes = tuple(sorted(raw["classes"]))
+    entries = {**raw["colors"], **raw["classes"]}
     return Vocabulary(
         colors,
         classes,
         {c: tuple(raw["colors"][c].get("synonyms", ())) for c in colors},
         {c: tuple(raw["classes"][c].get("synonyms", ())) for c in classes},
+        {c: tuple(e["held_out"]) for c, e in entries.items() if "held_out" in e},
     )

@@ -168,3 +168,41 @@ def test_bad_kind_is_a_clear_error():
             np.random.default_rng(0),
             kind="nonsense",
         )
+
+
+def _vocab_file(tmp_path, orange: str) -> str:
+    path = tmp_path / "objects.yaml"
+    path.write_text(
+        "colors:\n"
+        "  red: {rgb: [0.8, 0.1, 0.1], synonyms: [crimson, scarlet]}\n"
+        f"  orange: {{rgb: [0.9, 0.5, 0.1], {orange}}}\n"
+        "classes:\n"
+        "  mug: {synonyms: [cup, teacup]}\n"
+    )
+    return str(path)
+
+
+def test_held_out_words_default_to_the_first_synonym_or_follow_held_out(tmp_path):
+    vocab = load_vocabulary(_vocab_file(tmp_path, "synonyms: [tangerine, apricot], held_out: []"))
+    assert vocab.held_out_words() == ("crimson", "cup")
+    # a word held out nowhere is a training word; the first-synonym rule still applies elsewhere
+    assert vocab.color_words("orange", "train") == ("orange", "tangerine", "apricot")
+    assert vocab.color_words("red", "train") == ("red", "scarlet")
+    vocab = load_vocabulary(
+        _vocab_file(tmp_path, "synonyms: [tangerine, apricot], held_out: [apricot]")
+    )
+    assert vocab.held_out_words() == ("apricot", "crimson", "cup")
+    assert vocab.color_words("orange", "train") == ("orange", "tangerine")
+    assert vocab.color_words("orange", "val") == ("orange", "tangerine", "apricot")
+
+
+def test_held_out_words_must_be_synonyms(tmp_path):
+    with pytest.raises(ValueError, match="amber"):
+        load_vocabulary(_vocab_file(tmp_path, "synonyms: [tangerine], held_out: [amber]"))
+
+
+def test_shipped_vocabulary_holds_out_no_orange_or_green_word():
+    # amber and lime were removed as ambiguous (scenes/objects.yaml); the rest hold out one word
+    held = set(VOCAB.held_out_words())
+    assert not held & {"amber", "lime", "tangerine", "emerald", "olive"}
+    assert {"crimson", "navy", "golden", "violet", "ivory", "dark"} <= held

@@ -1,4 +1,4 @@
-"""How ``perception.instances.split_by_depth`` treats true object masks of the val scenes (rig
+"""How ``perception.proposals.split_by_depth`` treats true object masks of the val scenes (rig
 views): a single object's mask should stay whole, and the union of two objects that touch in
 the image should come apart into the two objects.
 
@@ -18,7 +18,7 @@ from itertools import islice
 import numpy as np
 
 from perception.geometry.base import unproject
-from perception.instances import split_by_depth
+from perception.proposals import split_by_depth
 from perception.training.data import ShardStore
 from perception.training.eval_query import RIG_VIEWS
 

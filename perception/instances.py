@@ -36,7 +36,8 @@ class InstanceConfig:
     pixels the instance's other member views see outside their masks (perception.consistency:
     a blob spanning two touching objects in one view, a mask bleeding onto a neighbour); a
     3D point is seen by a view when that view's pixel lies within this distance of it, 0
-    disables [m]."""
+    disables [m]; split_queries: a decoder's query masks are cut into connected components
+    and depth pieces like a backbone's semantic mask (``split_queries``)."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -49,6 +50,7 @@ class InstanceConfig:
     depth_gap_m: float = 0.02
     min_views: int = 2
     consistency_tol_m: float = 0.015
+    split_queries: bool = True
 
     def __post_init__(self) -> None:
         for name in ("score_threshold", "mask_threshold", "duplicate_iou", "min_relative_score"):
@@ -244,144 +246,3 @@ def _make_consistent(group, probs, points, valid, K, T_world_cam, config) -> Non
         pts = points[m.view][new]
         m.center = np.median(pts, axis=0)
         m.points = pts[:: max(1, len(pts) // 400)]
-
-
-def split_components(
-    probs: np.ndarray,
-    view_presence: np.ndarray,
-    mask_threshold: float = 0.5,
-    min_pixels: int = 6,
-    points: np.ndarray | None = None,
-    valid: np.ndarray | None = None,
-    gap_m: float = 0.02,
-) -> tuple[np.ndarray, np.ndarray]:
-    """A semantic mask per view (one per phrase, all instances together, as a backbone alone
-    gives) -> one proposal per object, so instances can be told apart: its 8-connected
-    components, each further cut where it spans a depth gap (with ``points``), since two
-    objects that overlap in the image are one blob there but stand apart in 3D.
-
-    probs: (N, 1, H, W) probabilities; view_presence: (N,) presence probabilities;
-    points: (N, H, W, 3) [m] and valid: (N, H, W), optional; gap_m: see ``split_by_depth``.
-    Returns probs (N, M, H, W) (zero outside each proposal) and scores (N, M) = presence x the
-    mean probability inside the proposal (0 for padding)."""
-    import cv2
-
-    N = probs.shape[0]
-    if probs.ndim != 4 or probs.shape[1] != 1 or view_presence.shape != (N,):
-        raise ValueError(f"probs must be (N, 1, H, W), presence (N,): {probs.shape}")
-    if points is not None and (
-        points.shape != (N, *probs.shape[2:], 3) or valid is None or valid.shape != points.shape[:3]
-    ):
-        raise ValueError(f"points must be (N, H, W, 3) with valid (N, H, W): {points.shape}")
-    comps: list[list[np.ndarray]] = []
-    for v in range(N):
-        n, lab = cv2.connectedComponents((probs[v, 0] > mask_threshold).astype(np.uint8), None, 8)
-        cs = [c for c in (lab == k for k in range(1, n)) if c.sum() >= min_pixels]
-        if points is not None and gap_m > 0:
-            cs = [p for c in cs for p in split_by_depth(c, points[v], valid[v], gap_m, min_pixels)]
-        comps.append(cs)
-    M = max(1, max(len(c) for c in comps))
-    out = np.zeros((N, M, *probs.shape[2:]), np.float32)
-    scores = np.zeros((N, M), np.float32)
-    for v, cs in enumerate(comps):
-        for m, c in enumerate(cs):
-            out[v, m] = np.where(c, probs[v, 0], 0.0)
-            scores[v, m] = float(view_presence[v]) * float(probs[v, 0][c].mean())
-    return out, scores
-
-
-def split_by_depth(
-    mask: np.ndarray,
-    points: np.ndarray,
-    valid: np.ndarray,
-    gap_m: float = 0.02,
-    min_pixels: int = 6,
-) -> list[np.ndarray]:
-    """Cut one image blob into the pieces that are apart in 3D.
-
-    Pixels with a neighbour farther than the threshold in 3D are set aside (threshold:
-    ``gap_m``, or 2.5 x the blob's median neighbour spacing where that is larger; x sqrt 2 on
-    diagonals), the rest split into 8-connected pieces (so each piece is continuous in 3D), and
-    every blob pixel goes to the piece with the nearest 3D point. Pieces that then meet across
-    any pixel edge shorter than the threshold are one surface and rejoin (a bowl's inside and
-    outside meet along the sides of its rim); only pieces of at least ``min_pixels`` count.
-    Adjacent pixels of distinct objects measured >= 3 cm apart on the sim data, and of one
-    surface mostly < 2 cm (a pixel spans ~8 mm at 1 m).
-    mask / valid: (H, W) bool; points: (H, W, 3) [m]. Returns a list of (H, W) bool masks."""
-    m = mask & valid
-    if m.sum() < 2 * min_pixels:
-        return [mask]
-    # work on the blob's bounding box (the cost is then per blob, not per image)
-    rows, cols = np.nonzero(mask)
-    box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
-    crop = _split_crop(m[box], points[box], gap_m, min_pixels)
-    if crop is None:
-        return [mask]
-    pieces = []
-    for c in crop:
-        full = np.zeros_like(mask)
-        full[box] = c
-        pieces.append(full)
-    # invalid-depth pixels of the blob stay with its largest piece
-    biggest = max(range(len(pieces)), key=lambda i: pieces[i].sum())
-    pieces[biggest] |= mask & ~m
-    return [p for p in pieces if p.sum() >= min_pixels]
-
-
-def _split_crop(m: np.ndarray, points: np.ndarray, gap_m: float, min_pixels: int):
-    """split_by_depth on a cropped valid blob ``m``: its pieces, or None when it is one."""
-    import cv2
-    from scipy.spatial import cKDTree
-
-    H, W = m.shape
-    steps = ((0, 1), (1, 0), (1, 1), (1, -1))
-    pairs = []
-    for dy, dx in steps:
-        a = (slice(0, H - dy), slice(max(0, -dx), W - max(0, dx)))
-        b = (slice(dy, H), slice(max(0, dx), W - max(0, -dx)))
-        both = m[a] & m[b]
-        pairs.append((a, b, both, np.linalg.norm(points[a] - points[b], axis=-1)))
-    # the threshold follows the blob's own pixel footprint, so coarse cameras do not cut
-    # every surface: at least 2.5 x its median neighbour spacing, per unit step length
-    spacing = float(np.median(np.concatenate([d[ok] for _, _, ok, d in pairs[:2]])))
-    thr = max(gap_m, 2.5 * spacing)
-    cut = np.zeros_like(m)
-    for (dy, dx), (a, b, both, d) in zip(steps, pairs, strict=True):
-        far = both & (d > thr * np.hypot(dy, dx))
-        cut[a] |= far
-        cut[b] |= far
-    if not cut.any():
-        return None
-    n, lab = cv2.connectedComponents((m & ~cut).astype(np.uint8), None, 8)
-    sizes = np.bincount(lab[m & ~cut], minlength=n)
-    big = [k for k in range(1, n) if sizes[k] >= min_pixels]
-    if len(big) < 2:
-        return None
-    ys, xs = np.nonzero(m)
-    pts = points[ys, xs]
-    dist = np.full((len(big), len(pts)), np.inf)
-    for i, k in enumerate(big):
-        own = points[lab == k]
-        dist[i] = cKDTree(own[:: max(1, len(own) // 300)]).query(pts, k=1)[0]
-    owner = np.full((H, W), -1)
-    owner[ys, xs] = np.argmin(dist, axis=0)
-    # pieces that meet anywhere across a pixel edge that is not a depth gap are one surface
-    # (setting aside whole pixels also drops the near edges beside a gap: a bowl's rim
-    # meets its inside along the sides, not across the front)
-    root = list(range(len(big)))
-
-    def find(i: int) -> int:
-        while root[i] != i:
-            i = root[i]
-        return i
-
-    for (dy, dx), (a, b, both, d) in zip(steps, pairs, strict=True):
-        la, lb = owner[a], owner[b]
-        near = both & (la != lb) & (d <= thr * np.hypot(dy, dx))
-        for i, j in {(int(x), int(y)) for x, y in zip(la[near], lb[near], strict=True)}:
-            root[find(j)] = find(i)
-    groups = sorted({find(i) for i in range(len(big))})
-    if len(groups) < 2:
-        return None
-    label = np.where(owner >= 0, np.array([find(i) for i in range(len(big))])[owner], -1)
-    return [label == g for g in groups]

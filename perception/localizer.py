@@ -18,8 +18,9 @@ import numpy as np
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
 from perception.decision import decide
-from perception.instances import InstanceConfig, build_instances, split_components
+from perception.instances import InstanceConfig, build_instances
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
+from perception.proposals import split_components, split_queries
 from perception.result import Instance, LocateResult
 from perception.spatial.selection import SpatialConvention
 
@@ -69,12 +70,15 @@ class LocalizerConfig:
 
 class Proposal(NamedTuple):
     """One phrase's proposals before selection. instances: 3D instances, best score first;
-    presence: the object-present value by the calibrated rule; probs: (N, Q, H, W) proposal
-    probability maps (instances' members index them)."""
+    presence: the object-present value by the calibrated rule; probs: (N, M, H, W) proposal
+    probability maps (instances' members index them); model_probs: (N, Q, H, W) the model's
+    own masks before they were cut into proposals (a decoder's Q queries; without a decoder
+    the same as probs), what an oracle "best query" is taken over."""
 
     instances: list[Instance]
     presence: float
     probs: np.ndarray
+    model_probs: np.ndarray
 
 
 @dataclass
@@ -171,7 +175,7 @@ class Localizer:
     # ---- one phrase -> instances --------------------------------------------------------
 
     def _propose(self, state: _CaptureState, phrase: str, qualifier_index: int, timings: dict):
-        """Run text conditioning + decoder for one phrase: (instances, presence, probs, scores)."""
+        """Run text conditioning + decoder for one phrase: the fields of ``Proposal``."""
         import torch
         import torch.nn.functional as F
 
@@ -199,13 +203,20 @@ class Localizer:
                 presence = self._presence(dec.presence_logit[0], dec.scores[0], out)
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
-        probs = probs.numpy()
+        probs = model_probs = probs.numpy()
         geo, pts = state.geometry, state.points_m
         if scores is None:  # instances are the semantic mask's connected components
             view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
             ic = self.config.instances
             probs, scores = split_components(
                 probs, view_presence, ic.mask_threshold, ic.min_pixels,
+                pts, geo.valid, ic.depth_gap_m,
+            )  # fmt: skip
+            model_probs = probs
+        elif self.config.instances.split_queries:
+            ic = self.config.instances
+            probs, scores = split_queries(
+                probs, scores.numpy(), ic.score_threshold, ic.mask_threshold, ic.min_pixels,
                 pts, geo.valid, ic.depth_gap_m,
             )  # fmt: skip
         else:
@@ -226,7 +237,7 @@ class Localizer:
         t3 = time.perf_counter()
         for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + dt
-        return inst, presence, probs
+        return Proposal(inst, presence, probs, model_probs)
 
     def _presence(self, presence_logit, scores, backbone_out) -> float:
         """Object-present probability by the decoder's calibrated rule (training/calibrate.py),
@@ -309,7 +320,7 @@ class Localizer:
     def propose(self, capture: Capture, phrase: str, qualifier_index: int = 0) -> Proposal:
         """One object phrase (no spatial words) -> its instances and presence, no selection."""
         state = self.set_capture(capture)
-        return Proposal(*self._propose(state, phrase, qualifier_index, {}))
+        return self._propose(state, phrase, qualifier_index, {})
 
     def locate(self, capture: Capture, text: str, keep_proposals: bool = False) -> LocateResult:
         """Ground ``text`` (an object phrase, verb already stripped) in ``capture``.
@@ -322,12 +333,12 @@ class Localizer:
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
         threshold = self.presence_threshold_for(capture)
-        targets, presence, probs = self._propose(
+        targets, presence, probs, model_probs = self._propose(
             state, parsed.target_phrase, parsed.qualifier_index, timings
         )
         refs: list[Instance] = []
         if parsed.relation is not None:
-            refs, ref_presence, _ = self._propose(state, parsed.reference_phrase, 0, timings)
+            refs, ref_presence, *_ = self._propose(state, parsed.reference_phrase, 0, timings)
             if ref_presence < threshold:
                 refs = []
         t0 = time.perf_counter()
@@ -340,7 +351,7 @@ class Localizer:
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
         res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
-        return dataclasses.replace(res, proposal_probs=probs) if keep_proposals else res
+        return dataclasses.replace(res, proposal_probs=model_probs) if keep_proposals else res
 
     def _result(
         self, text, parsed, state, decision, targets, refs, presence, probs, timings

@@ -58,8 +58,9 @@ class LocateResult:
     centroid_view_m: the paper's estimate (chosen-view mask-weighted unprojection);
     per_view_centroids_m: every view's estimate (None where the object is unseen);
     chosen_view: the most confident view; presence_prob: the decoder's object-present
-    probability; timings_s: per-stage wall time [s]; proposal_probs: (N, Q, H, W) every target
-    proposal's probability map (candidates' members index it), only when asked for;
+    probability; timings_s: per-stage wall time [s]; proposal_probs: (N, Q, H, W) the model's
+    own target masks (a decoder's queries, else the semantic mask's components: what an oracle
+    "best query" is taken over), only when asked for;
     substitutions: words of the target / reference phrase the lexicon mapped onto the
     backbone's trained words (perception.language.Substitution).
     """

@@ -70,7 +70,7 @@ def test_neighbouring_objects_stay_apart():
 
 
 def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
-    from perception.instances import split_components
+    from perception.proposals import split_components
 
     probs = np.zeros((2, 1, 20, 20), np.float32)
     probs[0, 0, 2:6, 2:6] = 0.9  # two separated blobs in view 0
@@ -84,6 +84,27 @@ def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
     assert (out[0] > 0.5).sum() == 16 + 36
     assert np.allclose(sorted(scores[0]), [0.7, 0.9])
     assert np.isclose(scores[1, 0], 0.4) and scores[1, 1] == 0.0 and not out[1, 1].any()
+
+
+def test_split_queries_cuts_each_confident_query_mask_into_its_blobs():
+    from perception.proposals import split_queries
+
+    probs = np.zeros((1, 3, 20, 20), np.float32)
+    probs[0, 0, 2:6, 2:6] = 0.9  # query 0 spans two objects: two blobs
+    probs[0, 0, 12:18, 12:18] = 0.8
+    probs[0, 1, 8:11, 8:11] = 0.9  # query 1: one object
+    probs[0, 2, 0:10, 0:10] = 0.9  # query 2: not confident, dropped
+    scores = np.array([[0.7, 0.6, 0.1]], np.float32)
+    out, out_scores = split_queries(probs, scores, score_threshold=0.3)
+    assert out.shape == (1, 3, 20, 20)
+    assert np.allclose(out_scores[0], [0.7, 0.7, 0.6])  # each piece keeps its query's score
+    pieces = sorted(int((o > 0.5).sum()) for o in out[0])
+    assert pieces == [9, 16, 36]
+    # every piece lies inside its query's mask, and the pieces of query 0 are disjoint
+    assert not np.logical_and(out[0, 0] > 0.5, out[0, 1] > 0.5).any()
+    assert np.array_equal((out[0, 0] > 0.5) | (out[0, 1] > 0.5), probs[0, 0] > 0.5)
+    with pytest.raises(ValueError, match="N, Q"):
+        split_queries(probs[:, :2], scores)
 
 
 def test_score_is_multi_view_consensus_and_one_view_detections_are_dropped():
@@ -116,7 +137,7 @@ def _points(heights_m, rays):
 
 
 def test_split_by_depth_cuts_a_blob_that_spans_two_objects_at_different_heights():
-    from perception.instances import split_by_depth
+    from perception.proposals import split_by_depth
 
     rays = _depth_scene()
     h = np.zeros((40, 40))
@@ -131,7 +152,7 @@ def test_split_by_depth_cuts_a_blob_that_spans_two_objects_at_different_heights(
 
 
 def test_split_by_depth_keeps_one_continuous_surface_whole():
-    from perception.instances import split_by_depth
+    from perception.proposals import split_by_depth
 
     rays = _depth_scene()
     yy, xx = np.mgrid[0:40, 0:40]
@@ -146,7 +167,7 @@ def test_split_by_depth_keeps_one_continuous_surface_whole():
 
 
 def test_split_by_depth_rejoins_a_hollow_whose_inside_meets_its_rim_on_one_side():
-    from perception.instances import split_by_depth
+    from perception.proposals import split_by_depth
 
     rays = _depth_scene()
     yy, xx = np.mgrid[0:40, 0:40]
@@ -204,3 +225,19 @@ def test_consensus_counts_only_the_views_that_could_see_the_object():
     assert inst[0].score == pytest.approx(0.9 / 2)
     blind = build_instances(probs, scores, points, valid, None, InstanceConfig())
     assert blind[0].score == pytest.approx(0.9 / 3)  # without cameras: all views vote
+
+
+def test_split_queries_cuts_a_query_mask_at_a_depth_gap():
+    from perception.proposals import split_queries
+
+    rays = _depth_scene()
+    h = np.zeros((40, 40))
+    h[8:30, 5:20] = 0.12  # one query's mask spans a tall box and a low one that it overlaps
+    h[8:30, 20:34] = 0.04
+    probs = np.where(h > 0, 0.9, 0.0).astype(np.float32)[None, None]
+    score = np.array([[0.8]], np.float32)
+    points, valid = _points(h, rays)[None], np.ones((1, 40, 40), bool)
+    out, scores = split_queries(probs, score, points=points, valid=valid)
+    assert out.shape[1] == 2 and np.allclose(scores, 0.8)
+    whole, _ = split_queries(probs, score)  # without depth: one connected blob
+    assert whole.shape[1] == 1

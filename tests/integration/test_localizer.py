@@ -1,9 +1,12 @@
 """Localizer plumbing with random weights: shapes, caching, typed errors (not accuracy)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from perception.capture import Capture, CaptureError, View
+from perception.instances import InstanceConfig
 from perception.localizer import Localizer, LocalizerConfig
 from perception.spatial.parser import QueryError
 
@@ -53,6 +56,25 @@ def test_locate_returns_consistent_shapes_and_caches_capture(localizer):
     assert doc["text"] == "leftmost cube" and set(doc["mask_pixels"]) == {"cam0", "cam1", "cam2"}
     if r1.found:
         assert r1.centroid_m.shape == (3,) and r1.chosen_view is not None
+
+
+def test_decoder_query_masks_are_cut_into_proposals_and_kept_for_the_oracle(localizer):
+    cap = _capture()
+    prop = localizer.propose(cap, "the red mug")
+    n_queries = localizer.decoder.cfg.num_queries
+    assert prop.model_probs.shape == (3, n_queries, 64, 64)
+    for inst in prop.instances:  # members index the cut proposals, not the queries
+        for v, m in inst.members:
+            assert (prop.probs[v, m] > 0.5).any()
+    res = localizer.locate(cap, "the red mug", keep_proposals=True)
+    assert res.proposal_probs.shape == prop.model_probs.shape
+    whole = Localizer(
+        localizer.backbone,
+        localizer.decoder,
+        localizer.geometry,
+        dataclasses.replace(localizer.config, instances=InstanceConfig(split_queries=False)),
+    ).propose(cap, "the red mug")
+    assert whole.probs.shape == whole.model_probs.shape == prop.model_probs.shape
 
 
 def test_locate_rejects_bad_queries_and_mismatched_views(localizer):

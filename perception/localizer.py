@@ -204,17 +204,15 @@ class Localizer:
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
         probs = model_probs = probs.numpy()
-        geo, pts = state.geometry, state.points_m
+        geo, pts, ic = state.geometry, state.points_m, self.config.instances
         if scores is None:  # instances are the semantic mask's connected components
             view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
-            ic = self.config.instances
             probs, scores = split_components(
                 probs, view_presence, ic.mask_threshold, ic.min_pixels,
                 pts, geo.valid, ic.depth_gap_m,
             )  # fmt: skip
             model_probs = probs
-        elif self.config.instances.split_queries:
-            ic = self.config.instances
+        elif ic.split_queries:  # and a decoder's query masks into theirs
             probs, scores = split_queries(
                 probs, scores.numpy(), ic.score_threshold, ic.mask_threshold, ic.min_pixels,
                 pts, geo.valid, ic.depth_gap_m,

@@ -105,9 +105,65 @@ def prune(e: Edge, T_w: np.ndarray, feats: list[Features], Ks: np.ndarray, max_p
     return Edge(e.i, e.j, e.T_cj_ci, e.idx_i[keep], e.idx_j[keep])
 
 
+def jacobian(
+    T_w: np.ndarray,
+    dR: np.ndarray,
+    edges: list[Edge],
+    feats: list[Features],
+    Ks: np.ndarray,
+) -> np.ndarray:
+    """d(weighted residuals) / dx for x = [r_1, t_1, ..., r_{N-1}, t_{N-1}] (Rodrigues vector
+    and translation of each T_w[k], view 0 fixed), rows in the order of ``residuals``.
+    dR: (N, 3, 3, 3), dR[k, i] = dR_k / dr_k[i]. Points p = R_b^T (R_a X + t_a - t_b)."""
+    n_par = 6 * (len(T_w) - 1)
+    blocks = []
+    for e in edges:
+        for a, b, ia, ib in ((e.i, e.j, e.idx_i, e.idx_j), (e.j, e.i, e.idx_j, e.idx_i)):
+            X = feats[a].p_cam[ia]
+            ok = np.all(np.isfinite(X), axis=1)
+            X = X[ok]
+            Ra, ta, Rb, tb = T_w[a, :3, :3], T_w[a, :3, 3], T_w[b, :3, :3], T_w[b, :3, 3]
+            q = X @ Ra.T + ta - tb  # view-0 frame
+            p = q @ Rb  # R_b^T q, as rows
+            K = Ks[b]
+            uvw = p @ K.T
+            z = np.maximum(uvw[:, 2], 1e-6)
+            uv = uvw[:, :2] / z[:, None]
+            # d(u, v)/dp of the pinhole projection: (M, 2, 3)
+            duv = (K[None, :2, :] - uv[:, :, None] * K[None, 2:3, :]) / z[:, None, None]
+            rows = np.zeros((len(X), 2, n_par))
+            if a > 0:
+                c = 6 * (a - 1)
+                dq = np.einsum("ijk,mk->mji", dR[a], X)  # column i: dR_a/dr_i @ X
+                rows[:, :, c : c + 3] = duv @ np.einsum("lj,mlk->mjk", Rb, dq)
+                rows[:, :, c + 3 : c + 6] = duv @ Rb.T
+            if b > 0:
+                c = 6 * (b - 1)
+                rows[:, :, c : c + 3] = duv @ np.einsum("ilj,ml->mji", dR[b], q)
+                rows[:, :, c + 3 : c + 6] -= duv @ Rb.T
+            sig = np.hypot(feats[a].sigma_px[ia][ok], feats[b].sigma_px[ib][ok])
+            blocks.append((rows / sig[:, None, None]).reshape(-1, n_par))
+    return np.concatenate(blocks) if blocks else np.zeros((0, n_par))
+
+
+def unpack_poses(x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """x (6 (n - 1),) -> T_w (n, 4, 4) with view 0 the identity, and dR (n, 3, 3, 3)."""
+    import cv2
+
+    T = np.repeat(np.eye(4)[None], n, axis=0)
+    dR = np.zeros((n, 3, 3, 3))
+    for k in range(1, n):
+        R, J = cv2.Rodrigues(np.asarray(x[6 * (k - 1) : 6 * k - 3], np.float64))
+        T[k, :3, :3], T[k, :3, 3] = R, x[6 * k - 3 : 6 * k]
+        dR[k] = J.reshape(3, 3, 3)  # J row i: dR/dr_i, row-major
+    return T, dR
+
+
 def refine_joint(
     T_w: np.ndarray, edges: list[Edge], feats: list[Features], Ks: np.ndarray
 ) -> np.ndarray:
+    """All poses but view 0's refined jointly over every edge's weighted symmetric reprojection
+    residuals (robust Huber loss, analytic Jacobian)."""
     import cv2
     from scipy.optimize import least_squares
 
@@ -116,14 +172,11 @@ def refine_joint(
         [np.r_[cv2.Rodrigues(T_w[k, :3, :3])[0].ravel(), T_w[k, :3, 3]] for k in range(1, n)]
     )
 
-    def unpack(x: np.ndarray) -> np.ndarray:
-        T = np.repeat(np.eye(4)[None], n, axis=0)
-        for k in range(1, n):
-            T[k] = rt_to_T(x[6 * (k - 1) : 6 * k - 3], x[6 * k - 3 : 6 * k])
-        return T
-
     def fun(x: np.ndarray) -> np.ndarray:
-        return np.concatenate(residuals(unpack(x), edges, feats, Ks))
+        return np.concatenate(residuals(unpack_poses(x, n)[0], edges, feats, Ks))
 
-    sol = least_squares(fun, x0, loss="huber", f_scale=1.0, x_scale="jac", max_nfev=100)
-    return unpack(sol.x)
+    def jac(x: np.ndarray) -> np.ndarray:
+        return jacobian(*unpack_poses(x, n), edges, feats, Ks)
+
+    sol = least_squares(fun, x0, jac=jac, loss="huber", f_scale=1.0, x_scale="jac", max_nfev=100)
+    return unpack_poses(sol.x, n)[0]

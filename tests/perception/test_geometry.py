@@ -372,3 +372,38 @@ def test_pool_points_averages_valid_pixels(grid) -> None:
     flat = np.full((1, 16, 16, 3), 0.25)
     p1, _ = pool_points(flat, np.ones((1, 16, 16), bool), grid)
     np.testing.assert_allclose(p1, 0.25, atol=1e-6)
+
+
+def test_posegraph_jacobian_matches_finite_differences() -> None:
+    from perception.geometry.features import IMAGE, Features
+    from perception.geometry.posegraph import Edge, jacobian, residuals, unpack_poses
+
+    rng = np.random.default_rng(0)
+    n, m = 3, 25
+    K = np.array([[200.0, 0, 64], [0, 210.0, 60], [0, 0, 1]])
+    Ks = np.repeat(K[None], n, axis=0)
+    x = np.r_[rng.normal(0, 0.1, 3), 0.2, 0.0, 0.05, rng.normal(0, 0.1, 3), -0.1, 0.15, 0.0]
+    feats = []
+    for _ in range(n):
+        p = np.c_[rng.uniform(-0.2, 0.2, (m, 2)), rng.uniform(0.8, 1.2, m)]
+        p[0] = np.nan  # a keypoint without depth is skipped in both directions
+        feats.append(
+            Features(
+                rng.uniform(0, 128, (m, 2)), np.zeros((m, 8)), p, rng.uniform(0.5, 2, m),
+                np.full(m, IMAGE),
+            )
+        )  # fmt: skip
+    idx = np.arange(m)
+    edges = [Edge(0, 1, np.eye(4), idx, idx), Edge(1, 2, np.eye(4), idx, idx[::-1])]
+
+    def fun(v):
+        return np.concatenate(residuals(unpack_poses(v, n)[0], edges, feats, Ks))
+
+    J = jacobian(*unpack_poses(x, n), edges, feats, Ks)
+    eps = 1e-6
+    J_num = np.stack(
+        [(fun(x + eps * np.eye(len(x))[i]) - fun(x - eps * np.eye(len(x))[i])) / (2 * eps)
+         for i in range(len(x))], axis=1,
+    )  # fmt: skip
+    assert J.shape == J_num.shape == (fun(x).size, 12)
+    np.testing.assert_allclose(J, J_num, rtol=1e-5, atol=1e-5 * np.abs(J_num).max())

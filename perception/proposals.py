@@ -34,17 +34,14 @@ def split_components(
     if probs.ndim != 4 or probs.shape[1] != 1 or view_presence.shape != (N,):
         raise ValueError(f"probs must be (N, 1, H, W), presence (N,): {probs.shape}")
     _check_points(probs, points, valid)
-    comps = [
-        _pieces(probs[v, 0], mask_threshold, min_pixels, points, valid, v, gap_m) for v in range(N)
+    per_view = [
+        [
+            (c, probs[v, 0], float(view_presence[v]) * float(probs[v, 0][c].mean()))
+            for c in _pieces(probs[v, 0], mask_threshold, min_pixels, points, valid, v, gap_m)
+        ]
+        for v in range(N)
     ]
-    M = max(1, max(len(c) for c in comps))
-    out = np.zeros((N, M, *probs.shape[2:]), np.float32)
-    scores = np.zeros((N, M), np.float32)
-    for v, cs in enumerate(comps):
-        for m, c in enumerate(cs):
-            out[v, m] = np.where(c, probs[v, 0], 0.0)
-            scores[v, m] = float(view_presence[v]) * float(probs[v, 0][c].mean())
-    return out, scores
+    return _pack(per_view, probs.shape[2:])
 
 
 def split_queries(
@@ -68,24 +65,30 @@ def split_queries(
     if probs.ndim != 4 or probs.shape[:2] != (N, Q):
         raise ValueError(f"probs must be (N, Q, H, W) with scores (N, Q): {probs.shape}")
     _check_points(probs, points, valid)
-    per_view: list[list[tuple[np.ndarray, int]]] = []
+    per_view = []
     for v in range(N):
         keep = [q for q in np.argsort(-scores[v]) if scores[v, q] >= score_threshold]
         per_view.append(
             [
-                (c, int(q))
+                (c, probs[v, q], float(scores[v, q]))
                 for q in keep
                 for c in _pieces(probs[v, q], mask_threshold, min_pixels, points, valid, v, gap_m)
             ]
         )
+    return _pack(per_view, probs.shape[2:])
+
+
+def _pack(per_view, hw) -> tuple[np.ndarray, np.ndarray]:
+    """Per view a list of (mask (H, W) bool, probability map, score) -> probs (N, M, H, W), zero
+    outside each mask, and scores (N, M), zero-padded to the most pieces of any view."""
     M = max(1, max(len(p) for p in per_view))
-    out = np.zeros((N, M, *probs.shape[2:]), np.float32)
-    out_scores = np.zeros((N, M), np.float32)
+    out = np.zeros((len(per_view), M, *hw), np.float32)
+    scores = np.zeros((len(per_view), M), np.float32)
     for v, pieces in enumerate(per_view):
-        for m, (c, q) in enumerate(pieces):
-            out[v, m] = np.where(c, probs[v, q], 0.0)
-            out_scores[v, m] = scores[v, q]
-    return out, out_scores
+        for m, (mask, prob, score) in enumerate(pieces):
+            out[v, m] = np.where(mask, prob, 0.0)
+            scores[v, m] = score
+    return out, scores
 
 
 def _check_points(probs: np.ndarray, points, valid) -> None:

@@ -44,7 +44,12 @@ class LocalizerConfig:
     presence head);
     ambiguity_margin: a runner-up instance within this score of the best makes a plain query
     ambiguous; lexicon: how words the backbone was not trained on reach it
-    (perception.language.build_lexicon: 'auto' / 'wordnet' map them by WordNet, 'none' not)."""
+    (perception.language.build_lexicon: 'auto' / 'wordnet' map them by WordNet, 'none' not);
+    decoder_qualifier: also condition the decoder on the parsed qualifier (its training
+    augmentation did). Off by default: geometric selection applies the qualifier over the
+    decoder's candidates, and a decoder that already narrowed them to its own pick of the
+    qualified object leaves that second pass one candidate (measured worse on training
+    scenes, perception/training/README.md)."""
 
     backbone: str = "sim"
     backbone_checkpoint: str | None = None
@@ -56,6 +61,7 @@ class LocalizerConfig:
     ambiguity_margin: float = 0.1
     lexicon: str = "auto"
     instances: InstanceConfig = field(default_factory=InstanceConfig)
+    decoder_qualifier: bool = False
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     seed: int = 0
 
@@ -331,8 +337,9 @@ class Localizer:
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
         threshold = self.presence_threshold_for(capture)
+        qualifier_index = parsed.qualifier_index if self.config.decoder_qualifier else 0
         targets, presence, probs, model_probs = self._propose(
-            state, parsed.target_phrase, parsed.qualifier_index, timings
+            state, parsed.target_phrase, qualifier_index, timings
         )
         refs: list[Instance] = []
         if parsed.relation is not None:

@@ -77,6 +77,28 @@ def test_decoder_query_masks_are_cut_into_proposals_and_kept_for_the_oracle(loca
     assert whole.probs.shape == whole.model_probs.shape == prop.model_probs.shape
 
 
+@pytest.mark.parametrize("conditioned", [False, True])
+def test_decoder_gets_the_qualifier_only_when_configured(localizer, conditioned):
+    seen = []
+
+    class Spy:  # the decoder, recording the qualifier index it is given
+        def __init__(self, inner):
+            self.inner, self.cfg = inner, inner.cfg
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def __call__(self, **kw):
+            seen.append(int(kw["qualifier_index"][0]))
+            return self.inner(**kw)
+
+    cfg = dataclasses.replace(localizer.config, decoder_qualifier=conditioned)
+    loc = Localizer(localizer.backbone, Spy(localizer.decoder), localizer.geometry, cfg)
+    parsed_index = loc.locate(_capture(), "the leftmost mug").parsed.qualifier_index
+    assert parsed_index != 0  # the parser marks the qualifier
+    assert seen[0] == (parsed_index if conditioned else 0)
+
+
 def test_locate_rejects_bad_queries_and_mismatched_views(localizer):
     cap = _capture()
     for bad in ["", "   ", "x" * 500]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception.geometry.base import project
+from perception.geometry.base import project_to_pixels
 
 
 def consistent_masks(
@@ -46,12 +46,7 @@ def consistent_masks(
         for b, vb in enumerate(views):
             if b == a:
                 continue
-            uv = project(p, K[vb], T_world_cam[vb]).uv  # NaN behind the camera
-            idx = np.flatnonzero(np.isfinite(uv[:, 0]))
-            c = np.round(uv[idx, 0]).astype(int)
-            r = np.round(uv[idx, 1]).astype(int)
-            inside = (c >= 0) & (c < W) & (r >= 0) & (r < H)
-            idx, r, c = idx[inside], r[inside], c[inside]
+            idx, r, c = project_to_pixels(p, K[vb], T_world_cam[vb], (H, W))
             seen = valid[vb][r, c] & (np.linalg.norm(points[vb][r, c] - p[idx], axis=1) < tol_m)
             hit = grown[b][r, c]
             keep[idx[seen & hit]] += 1

@@ -13,7 +13,7 @@ import numpy as np
 
 from perception.centroid import Plane, fused_centroid, view_centroid
 from perception.consistency import consistent_masks
-from perception.geometry.base import project
+from perception.geometry.base import project_to_pixels
 from perception.result import Instance
 
 
@@ -100,13 +100,8 @@ def sees(
     (centre_m, radius half the extent + 1 cm). A pixel on the object's far side still lands on
     it; a pixel out of frame or on something in front does not, so a view that cannot see the
     object casts no vote against it."""
-    H, W = valid.shape
     sub = cloud_m[:: max(1, len(cloud_m) // n_samples)][:n_samples]
-    proj = project(sub, K, T_world_cam)
-    uv = proj.uv[proj.z_cam_m > 1e-3]
-    col, row = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
-    inside = (col >= 0) & (col < W) & (row >= 0) & (row < H)
-    col, row = col[inside], row[inside]
+    _, row, col = project_to_pixels(sub, K, T_world_cam, valid.shape, min_z_m=1e-3)
     ok = valid[row, col]
     r = 0.5 * float(np.linalg.norm(extent_m)) + 0.01
     hit = ok & (np.linalg.norm(points_m[row, col] - center_m, axis=1) <= r)

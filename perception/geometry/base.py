@@ -168,6 +168,24 @@ def project(points: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> Proje
     return Projection(uv, z)
 
 
+def project_to_pixels(
+    points: np.ndarray,
+    K: np.ndarray,
+    T_world_cam: np.ndarray,
+    hw: tuple[int, int],
+    min_z_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which of points (M, 3) [m] land in an (H, W) image, and on which pixel (rounded):
+    (idx, rows, cols) for the points in front of the camera (z > min_z_m) and inside it."""
+    proj = project(points, K, T_world_cam)
+    with np.errstate(invalid="ignore"):
+        idx = np.flatnonzero(np.isfinite(proj.uv[:, 0]) & (proj.z_cam_m > min_z_m))
+    cols = np.round(proj.uv[idx, 0]).astype(int)
+    rows = np.round(proj.uv[idx, 1]).astype(int)
+    inside = (cols >= 0) & (cols < hw[1]) & (rows >= 0) & (rows < hw[0])
+    return idx[inside], rows[inside], cols[inside]
+
+
 def invert_se3(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid transform (..., 4, 4) without a general matrix inverse."""
     T = np.asarray(T, dtype=np.float64)

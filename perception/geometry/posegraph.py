@@ -30,6 +30,17 @@ def rt_to_T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     return T
 
 
+def _directed(edges: list[Edge], feats: list[Features]):
+    """Both directions of every edge: (a, b, X (M, 3) points of view a with depth, uv (M, 2)
+    their matched keypoints in view b, sigma (M,) their combined expected noise [px])."""
+    for e in edges:
+        for a, b, ia, ib in ((e.i, e.j, e.idx_i, e.idx_j), (e.j, e.i, e.idx_j, e.idx_i)):
+            X = feats[a].p_cam[ia]
+            ok = np.all(np.isfinite(X), axis=1)
+            sig = np.hypot(feats[a].sigma_px[ia][ok], feats[b].sigma_px[ib][ok])
+            yield a, b, X[ok], feats[b].uv[ib][ok], sig
+
+
 def residuals(
     T_w: np.ndarray,
     edges: list[Edge],
@@ -37,20 +48,16 @@ def residuals(
     Ks: np.ndarray,
     weighted: bool = True,
 ) -> list[np.ndarray]:
-    """Per edge, the symmetric reprojection residuals under poses T_w (N, 4, 4): in units of
-    the keypoints' expected noise when weighted, else [px]."""
+    """Per edge direction, the symmetric reprojection residuals under poses T_w (N, 4, 4): in
+    units of the keypoints' expected noise when weighted, else [px]."""
     out = []
-    for e in edges:
-        for a, b, ia, ib in ((e.i, e.j, e.idx_i, e.idx_j), (e.j, e.i, e.idx_j, e.idx_i)):
-            X = feats[a].p_cam[ia]
-            ok = np.all(np.isfinite(X), axis=1)
-            T_ba = invert_se3(T_w[b]) @ T_w[a]
-            p = X[ok] @ T_ba[:3, :3].T + T_ba[:3, 3]
-            uvw = p @ Ks[b].T
-            z = np.maximum(uvw[:, 2:3], 1e-6)
-            sig = np.hypot(feats[a].sigma_px[ia][ok], feats[b].sigma_px[ib][ok])[:, None]
-            sig = sig if weighted else 1.0
-            out.append(((uvw[:, :2] / z - feats[b].uv[ib][ok]) / sig).ravel())
+    for a, b, X, uv, sig in _directed(edges, feats):
+        T_ba = invert_se3(T_w[b]) @ T_w[a]
+        p = X @ T_ba[:3, :3].T + T_ba[:3, 3]
+        uvw = p @ Ks[b].T
+        z = np.maximum(uvw[:, 2:3], 1e-6)
+        scale = sig[:, None] if weighted else 1.0
+        out.append(((uvw[:, :2] / z - uv) / scale).ravel())
     return out
 
 
@@ -117,32 +124,27 @@ def jacobian(
     dR: (N, 3, 3, 3), dR[k, i] = dR_k / dr_k[i]. Points p = R_b^T (R_a X + t_a - t_b)."""
     n_par = 6 * (len(T_w) - 1)
     blocks = []
-    for e in edges:
-        for a, b, ia, ib in ((e.i, e.j, e.idx_i, e.idx_j), (e.j, e.i, e.idx_j, e.idx_i)):
-            X = feats[a].p_cam[ia]
-            ok = np.all(np.isfinite(X), axis=1)
-            X = X[ok]
-            Ra, ta, Rb, tb = T_w[a, :3, :3], T_w[a, :3, 3], T_w[b, :3, :3], T_w[b, :3, 3]
-            q = X @ Ra.T + ta - tb  # view-0 frame
-            p = q @ Rb  # R_b^T q, as rows
-            K = Ks[b]
-            uvw = p @ K.T
-            z = np.maximum(uvw[:, 2], 1e-6)
-            uv = uvw[:, :2] / z[:, None]
-            # d(u, v)/dp of the pinhole projection: (M, 2, 3)
-            duv = (K[None, :2, :] - uv[:, :, None] * K[None, 2:3, :]) / z[:, None, None]
-            rows = np.zeros((len(X), 2, n_par))
-            if a > 0:
-                c = 6 * (a - 1)
-                dq = np.einsum("ijk,mk->mji", dR[a], X)  # column i: dR_a/dr_i @ X
-                rows[:, :, c : c + 3] = duv @ np.einsum("lj,mlk->mjk", Rb, dq)
-                rows[:, :, c + 3 : c + 6] = duv @ Rb.T
-            if b > 0:
-                c = 6 * (b - 1)
-                rows[:, :, c : c + 3] = duv @ np.einsum("ilj,ml->mji", dR[b], q)
-                rows[:, :, c + 3 : c + 6] -= duv @ Rb.T
-            sig = np.hypot(feats[a].sigma_px[ia][ok], feats[b].sigma_px[ib][ok])
-            blocks.append((rows / sig[:, None, None]).reshape(-1, n_par))
+    for a, b, X, _, sig in _directed(edges, feats):
+        Ra, ta, Rb, tb = T_w[a, :3, :3], T_w[a, :3, 3], T_w[b, :3, :3], T_w[b, :3, 3]
+        q = X @ Ra.T + ta - tb  # view-0 frame
+        p = q @ Rb  # R_b^T q, as rows
+        K = Ks[b]
+        uvw = p @ K.T
+        z = np.maximum(uvw[:, 2], 1e-6)
+        uv = uvw[:, :2] / z[:, None]
+        # d(u, v)/dp of the pinhole projection: (M, 2, 3)
+        duv = (K[None, :2, :] - uv[:, :, None] * K[None, 2:3, :]) / z[:, None, None]
+        rows = np.zeros((len(X), 2, n_par))
+        if a > 0:
+            c = 6 * (a - 1)
+            dq = np.einsum("ijk,mk->mji", dR[a], X)  # column i: dR_a/dr_i @ X
+            rows[:, :, c : c + 3] = duv @ np.einsum("lj,mlk->mjk", Rb, dq)
+            rows[:, :, c + 3 : c + 6] = duv @ Rb.T
+        if b > 0:
+            c = 6 * (b - 1)
+            rows[:, :, c : c + 3] = duv @ np.einsum("ilj,ml->mji", dR[b], q)
+            rows[:, :, c + 3 : c + 6] -= duv @ Rb.T
+        blocks.append((rows / sig[:, None, None]).reshape(-1, n_par))
     return np.concatenate(blocks) if blocks else np.zeros((0, n_par))
 
 

@@ -238,17 +238,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
     from manipulation.grasp import GraspError
     from manipulation.safety import SafetyViolation
     from perception.cameras import CameraError
-    from perception.command import CommandError, parse_command
     from perception.geometry import GeometryError
-    from perception.spatial.parser import QueryError
+    from perception.language.parse import NotUnderstood
 
     bad_input = (
         PipelineError,
         CalibrationError,
         CaptureError,
         CameraError,
-        CommandError,
-        QueryError,
         GeometryError,
     )
 
@@ -260,7 +257,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
         return EXIT_REFUSED
     backend = None
     try:
-        cmd = parse_command(args.command)
+        localizer = build_localizer(args.geometry)
+        try:  # understood, or refused before anything connects or moves
+            parsed = localizer.understand(args.command)
+        except NotUnderstood as e:
+            print(f"NOT UNDERSTOOD ({e.code}): {e}; nothing moved")
+            return EXIT_NOTHING
+        print(f"command: {args.command!r} -> {parsed.compact()}")
         cals = load_calibrations(args.calibration)
         config = real_pick_config()
         if args.scan:
@@ -275,7 +278,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
             capture = Capture.load(args.capture)
         capture = apply_calibrations(capture, cals)
         print(f"capture: {len(capture)} views {capture.names} (frame {capture.frame!r})")
-        result = build_localizer(args.geometry).locate(capture, cmd.phrase)
+        result = localizer.locate(capture, parsed)
         print(f"perception: {result.status}: {result.message}")
         for line in describe(result.substitutions):  # before anything moves
             print(f"  {line}")
@@ -293,7 +296,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
             f"centroid {np.round(result.centroid_m, 4).tolist()} in {result.frame!r} -> base "
             f"{np.round(p_base, 4).tolist()} m ({how})"
         )
-        hint = result.parsed.target_phrase.split()[-1] if result.parsed.target_phrase else None
+        hint = parsed.target.head  # the class the command names (None: a generic head)
         q_start = np.asarray(backend.get_state().q_rad) if backend else _parse_q(args.q_start)
         plan, cmds, trajs = plan_pick(p_base, extent, hint, q_start, config)
         lines = describe_plan(p_base, plan, cmds, trajs, q_start, config)

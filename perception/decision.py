@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
+from perception.language.parse import CommandParse
 from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
-from perception.spatial.selection import Candidates, SpatialConvention, select
+from perception.spatial.resolve import resolve
+from perception.spatial.selection import Candidates, SpatialConvention
 
 
 class Decision(NamedTuple):
@@ -32,9 +35,9 @@ def candidates(instances: list[Instance]) -> Candidates:
 
 
 def decide(
-    parsed,
+    parse: CommandParse,
     targets: list[Instance],
-    refs: list[Instance],
+    refs: Sequence[list[Instance]],
     presence: float,
     threshold: float,
     rule: str,
@@ -42,52 +45,57 @@ def decide(
     ambiguity_margin: float,
     candidate_threshold: float | None = None,
 ) -> Decision:
-    """parsed: a ParsedQuery; targets / refs: instances of the target / reference phrase (best
-    score first; refs empty when the reference is absent); presence: the target's value by the
-    presence ``rule``, absent below ``threshold``; a plain query whose runner-up instance
-    scores within ``ambiguity_margin`` of the best is ambiguous.
+    """parse: the command's CommandParse; targets: instances of the target phrase (best score
+    first); refs: one instance list per reference phrase of ``parse.relation`` (empty lists
+    where that reference is absent); presence: the target's value by the presence ``rule``,
+    absent below ``threshold``; a plain query whose runner-up instance scores within
+    ``ambiguity_margin`` of the best is ambiguous.
 
     candidate_threshold: when the instances' scores are themselves presence values (the
     instance-consensus rule), an instance below it is by that same calibrated rule not the
     object, so it is no candidate for spatial selection either: otherwise a weak false
     positive (a cube half-read as a sphere) wins "the smallest sphere" or "the cup near the
-    plate". The returned indices still index ``targets`` / ``refs``."""
+    plate". The returned indices still index ``targets`` / the first reference list."""
     if candidate_threshold is not None:
         keep = [i for i, t in enumerate(targets) if t.score >= candidate_threshold]
-        keep_r = [i for i, r in enumerate(refs) if r.score >= candidate_threshold]
+        keep_r = [[i for i, r in enumerate(rs) if r.score >= candidate_threshold] for rs in refs]
         d = decide(
-            parsed, [targets[i] for i in keep], [refs[i] for i in keep_r], presence,
-            threshold, rule, convention, ambiguity_margin,
+            parse, [targets[i] for i in keep], [[rs[i] for i in k] for rs, k in zip(refs, keep_r)],
+            presence, threshold, rule, convention, ambiguity_margin,
         )  # fmt: skip
         return d._replace(
             index=None if d.index is None else keep[d.index],
-            reference_index=None if d.reference_index is None else keep_r[d.reference_index],
+            reference_index=None if d.reference_index is None else keep_r[0][d.reference_index],
         )
+    what = parse.target.phrase or "object"
     if presence < threshold or not targets:
         why = (
             f"presence {presence:.2f} < {threshold:.3f}, {rule}"
             if presence < threshold
             else ("no confident mask")
         )
-        return Decision(NOT_FOUND, f"no {parsed.target_phrase!r} found ({why})", reason=why)
-    if parsed.relation is not None and not refs:
-        msg = f"reference {parsed.reference_phrase!r} not found"
-        return Decision(NOT_FOUND, msg, reason=msg)
-    sel = select(parsed, candidates(targets), candidates(refs) if refs else None, convention)
+        return Decision(NOT_FOUND, f"no {what!r} found ({why})", reason=why)
+    rel = parse.relation
+    if rel is not None:
+        for phrase, rs in zip(rel.references, refs, strict=True):
+            if not rs:
+                msg = f"reference {phrase.phrase or 'object'!r} not found"
+                return Decision(NOT_FOUND, msg, reason=msg)
+    sel = resolve(parse, candidates(targets), [candidates(r) for r in refs], convention)
     if sel.index is None:
         return Decision(
-            NOT_FOUND, f"nothing satisfies {parsed.text!r}: {sel.reason}", reason=sel.reason
+            NOT_FOUND, f"nothing satisfies {parse.text!r}: {sel.reason}", reason=sel.reason
         )
     if sel.ambiguous:
-        msg = f"{parsed.text!r} is ambiguous: {sel.reason}"
+        msg = f"{parse.text!r} is ambiguous: {sel.reason}"
         return Decision(AMBIGUOUS, msg, sel.index, sel.reference_index, sel.reason)
-    plain = parsed.relation is None and parsed.criterion is None
+    plain = rel is None and parse.target.rank is None
     if plain and len(targets) > 1:
         best, second = targets[0].score, targets[1].score
         if best - second < ambiguity_margin:
             msg = (
-                f"{len(targets)} objects match {parsed.target_phrase!r} with scores "
+                f"{len(targets)} objects match {what!r} with scores "
                 f"{best:.2f} and {second:.2f}; add a qualifier (e.g. 'leftmost')"
             )
             return Decision(AMBIGUOUS, msg, 0, None, "several similar-scoring instances")
-    return Decision(FOUND, f"found {parsed.text!r}", sel.index, sel.reference_index, sel.reason)
+    return Decision(FOUND, f"found {parse.text!r}", sel.index, sel.reference_index, sel.reason)

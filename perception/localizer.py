@@ -20,9 +20,13 @@ from perception.centroid import Plane, fit_support_plane
 from perception.decision import decide
 from perception.instances import InstanceConfig, build_instances
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
-from perception.proposals import split_components, split_queries
-from perception.result import Instance, LocateResult
+from perception.language.grammar import understand
+from perception.language.objects import ObjectWords
+from perception.language.parse import CommandParse, NotUnderstood, ObjectPhrase
+from perception.proposals import Proposal, merge_proposals, split_components, split_queries
+from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
+from perception.spatial.vocabulary import QUALIFIER_INDEX
 
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
 DEFAULT_BACKBONE_CKPT = CHECKPOINT_DIR / "sim_backbone.pt"
@@ -74,19 +78,6 @@ class LocalizerConfig:
             raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
 
-class Proposal(NamedTuple):
-    """One phrase's proposals before selection. instances: 3D instances, best score first;
-    presence: the object-present value by the calibrated rule; probs: (N, M, H, W) proposal
-    probability maps (instances' members index them); model_probs: (N, Q, H, W) the model's
-    own masks before they were cut into proposals (a decoder's Q queries; without a decoder
-    the same as probs), what an oracle "best query" is taken over."""
-
-    instances: list[Instance]
-    presence: float
-    probs: np.ndarray
-    model_probs: np.ndarray
-
-
 @dataclass
 class _CaptureState:
     key: str
@@ -115,10 +106,23 @@ class Localizer:
         self.decoder = decoder
         self.geometry = geometry
         self.config = config
-        if lexicon is None:
-            lexicon = build_lexicon(getattr(backbone, "vocabulary", None), config.lexicon)
-        self.lexicon = lexicon
+        self._lexicon = lexicon
+        self._lexicon_built = lexicon is not None
+        vocabulary = getattr(backbone, "vocabulary", None)
+        # the command grammar's object words: the backbone's trained words, WordNet for others
+        # (consulted only when a command has a word outside them), or any noun for an
+        # open-vocabulary backbone
+        self.words = ObjectWords(vocabulary, lambda: self.lexicon, open_vocabulary=not vocabulary)
         self._state: _CaptureState | None = None
+
+    @property
+    def lexicon(self):
+        """The WordNet lexicon (built on first use: a command in trained words never needs it)."""
+        if not self._lexicon_built:
+            vocabulary = getattr(self.backbone, "vocabulary", None)
+            self._lexicon = build_lexicon(vocabulary, self.config.lexicon)
+            self._lexicon_built = True
+        return self._lexicon
 
     @classmethod
     def from_config(cls, config: LocalizerConfig = LocalizerConfig()) -> Localizer:
@@ -180,13 +184,23 @@ class Localizer:
 
     # ---- one phrase -> instances --------------------------------------------------------
 
-    def _propose(self, state: _CaptureState, phrase: str, qualifier_index: int, timings: dict):
-        """Run text conditioning + decoder for one phrase: the fields of ``Proposal``."""
+    def _propose(
+        self,
+        state: _CaptureState,
+        phrase: str,
+        qualifier_index: int,
+        timings: dict,
+        rewrite: bool = True,
+    ):
+        """Run text conditioning + decoder for one phrase: the fields of ``Proposal``.
+        rewrite: map unseen words through the lexicon first (phrases from a parse are already
+        in the backbone's words)."""
         import torch
         import torch.nn.functional as F
 
         t0 = time.perf_counter()
-        text = self.backbone.encode_text(self.rewrite(phrase).phrase).select(0)
+        phrase = self.rewrite(phrase).phrase if rewrite else phrase
+        text = self.backbone.encode_text(phrase).select(0)
         out = self.backbone.condition(state.image_feats, text)
         t1 = time.perf_counter()
         H, W = state.geometry.hw
@@ -326,35 +340,78 @@ class Localizer:
         state = self.set_capture(capture)
         return self._propose(state, phrase, qualifier_index, {})
 
-    def locate(self, capture: Capture, text: str, keep_proposals: bool = False) -> LocateResult:
-        """Ground ``text`` (an object phrase, verb already stripped) in ``capture``.
-        keep_proposals: also return every target proposal's probability map (evaluation)."""
-        from perception.spatial.parser import parse_query
+    def understand(self, text: str) -> CommandParse:
+        """The typed parse of a command or object phrase in this backbone's words; raises
+        NotUnderstood (with its code and words) for what must not be acted on."""
+        return understand(text, self.words)
 
+    def backbone_phrases(self, phrase: ObjectPhrase) -> list[str]:
+        """What the backbone is asked for one object phrase: the canonical "colour class"
+        (closed vocabulary), every class with the colour for a generic head ("the red one"),
+        or the words as written (open vocabulary)."""
+        if self.words.open:
+            return [phrase.surface or "object"]
+        if phrase.head is not None:
+            return [phrase.phrase]
+        return [" ".join(w for w in (phrase.colour, c) if w) for c in self.words.classes]
+
+    def _propose_phrase(
+        self, state: _CaptureState, phrase: ObjectPhrase, qualifier_index: int, timings: dict
+    ) -> Proposal:
+        """One object phrase's instances; a generic head unites its classes' instances."""
+        props = [
+            self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
+            for p in self.backbone_phrases(phrase)
+        ]
+        return props[0] if len(props) == 1 else merge_proposals(props)
+
+    def locate(
+        self, capture: Capture, query: str | CommandParse, keep_proposals: bool = False
+    ) -> LocateResult:
+        """Ground ``query`` in ``capture``: a CommandParse, or text (a command or an object
+        phrase) parsed with ``understand``. A command that is not understood comes back with
+        status ``not_understood`` and nothing located. keep_proposals: also return every target
+        proposal's probability map (evaluation)."""
         t_start = time.perf_counter()
-        parsed = parse_query(text)  # raises a clear QueryError on empty/absurd/long text
+        if isinstance(query, CommandParse):
+            parsed = query
+        else:
+            try:
+                parsed = self.understand(query)
+            except NotUnderstood as e:
+                return refused_result(str(query), e, capture)
+        text = parsed.text
         before = self._state
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
         threshold = self.presence_threshold_for(capture)
-        qualifier_index = parsed.qualifier_index if self.config.decoder_qualifier else 0
-        targets, presence, probs, model_probs = self._propose(
-            state, parsed.target_phrase, qualifier_index, timings
+        rank = parsed.target.rank
+        qualifier_index = 0
+        if self.config.decoder_qualifier and rank is not None:
+            qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
+        targets, presence, probs, model_probs = self._propose_phrase(
+            state, parsed.target, qualifier_index, timings
         )
-        refs: list[Instance] = []
+        ref_lists: list[list[Instance]] = []
+        ref_all: list[Instance] = []
         if parsed.relation is not None:
-            refs, ref_presence, *_ = self._propose(state, parsed.reference_phrase, 0, timings)
-            if ref_presence < threshold:
-                refs = []
+            seen: dict[ObjectPhrase, list[Instance]] = {}
+            for ref in parsed.relation.references:
+                if ref not in seen:
+                    r_inst, r_presence, *_ = self._propose_phrase(state, ref, 0, timings)
+                    seen[ref] = r_inst if r_presence >= threshold else []
+                    ref_all += seen[ref]
+                ref_lists.append(seen[ref])
         t0 = time.perf_counter()
         rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
         decision = decide(
-            parsed, targets, refs, presence, threshold, rule,
+            parsed, targets, ref_lists, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,
             threshold if rule == INSTANCE_CONSENSUS else None,
         )  # fmt: skip
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
+        refs = ref_lists[0] if ref_lists else []
         res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
         return dataclasses.replace(res, proposal_probs=model_probs) if keep_proposals else res
 
@@ -377,8 +434,7 @@ class Localizer:
             view_scores = np.array(chosen.view_scores)
             chosen_view = int(np.argmax(view_scores))
             c_view = chosen.view_centroids_m[chosen_view]
-        phrases = (parsed.target_phrase, parsed.reference_phrase)
-        subs = tuple(s for p in phrases if p for s in self.rewrite(p).substitutions)
+        subs = tuple(m for p in parsed.phrases for m in p.substitutions)
         return LocateResult(
             text=text,
             parsed=parsed,

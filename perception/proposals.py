@@ -9,7 +9,51 @@ Pure numpy (+ OpenCV connected components).
 
 from __future__ import annotations
 
+import dataclasses
+from typing import NamedTuple
+
 import numpy as np
+
+from perception.result import Instance
+
+SAME_INSTANCE_M = 0.03  # two phrases' instances closer than this are one object [m]
+
+
+class Proposal(NamedTuple):
+    """One phrase's proposals before selection. instances: 3D instances, best score first;
+    presence: the object-present value by the calibrated rule; probs: (N, M, H, W) proposal
+    probability maps (instances' members index them); model_probs: (N, Q, H, W) the model's
+    own masks before they were cut into proposals (a decoder's Q queries; without a decoder
+    the same as probs), what an oracle "best query" is taken over."""
+
+    instances: list[Instance]
+    presence: float
+    probs: np.ndarray
+    model_probs: np.ndarray
+
+
+
+def merge_proposals(props: list[Proposal]) -> Proposal:
+    """Several phrases' proposals as one ("the red one": every class with that colour): their
+    instances together (member indices shifted into the stacked maps), the same object found
+    by two phrases kept once at its better score; presence the best of them."""
+    offsets = np.cumsum([0] + [p.probs.shape[1] for p in props[:-1]])
+    merged: list[Instance] = []
+    for p, off in zip(props, offsets, strict=True):
+        for inst in p.instances:
+            members = tuple((v, int(q + off)) for v, q in inst.members)
+            merged.append(dataclasses.replace(inst, members=members))
+    merged.sort(key=lambda i: -i.score)
+    kept: list[Instance] = []
+    for inst in merged:
+        if all(np.linalg.norm(inst.center_m - k.center_m) >= SAME_INSTANCE_M for k in kept):
+            kept.append(inst)
+    return Proposal(
+        kept,
+        max(p.presence for p in props),
+        np.concatenate([p.probs for p in props], axis=1),
+        np.concatenate([p.model_probs for p in props], axis=1),
+    )
 
 
 def split_components(

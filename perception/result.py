@@ -6,10 +6,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from perception.language.parse import CommandParse, NotUnderstood
+
 # status values of LocateResult
 FOUND = "found"
 NOT_FOUND = "not_found"
 AMBIGUOUS = "ambiguous"
+NOT_UNDERSTOOD = "not_understood"  # the command was refused before perception ran
 
 
 @dataclass(frozen=True)
@@ -61,12 +64,13 @@ class LocateResult:
     probability; timings_s: per-stage wall time [s]; proposal_probs: (N, Q, H, W) the model's
     own target masks (a decoder's queries, else the semantic mask's components: what an oracle
     "best query" is taken over), only when asked for;
-    substitutions: words of the target / reference phrase the lexicon mapped onto the
-    backbone's trained words (perception.language.Substitution).
+    substitutions: words of the target / reference phrase read through the lexicon
+    (perception.language.parse.WordMeaning); parsed: the CommandParse (None when refused);
+    refusal: for status not_understood, the NotUnderstood's code, message and words.
     """
 
     text: str
-    parsed: object
+    parsed: CommandParse | None
     status: str
     message: str
     frame: str
@@ -88,6 +92,7 @@ class LocateResult:
     timings_s: dict = field(default_factory=dict)
     proposal_probs: np.ndarray | None = None
     substitutions: tuple = ()
+    refusal: dict | None = None
 
     @property
     def found(self) -> bool:
@@ -97,14 +102,13 @@ class LocateResult:
         def vec(x):
             return None if x is None else [float(v) for v in x]
 
-        p = self.parsed
-        parsed = {k: getattr(p, k) for k in getattr(p, "__dataclass_fields__", {})}
         return {
             "text": self.text,
             "status": self.status,
             "message": self.message,
             "frame": self.frame,
-            "parsed": parsed,
+            "parsed": None if self.parsed is None else self.parsed.to_json(),
+            "refusal": self.refusal,
             "presence_prob": self.presence_prob,
             "centroid_m": vec(self.centroid_m),
             "centroid_view_m": vec(self.centroid_view_m),
@@ -127,3 +131,29 @@ class LocateResult:
             },
             "timings_s": self.timings_s,
         }
+
+
+def refused_result(text: str, err: NotUnderstood, capture) -> LocateResult:
+    """The answer to a command that was not understood: nothing located, the reason kept."""
+    n = len(capture.views)
+    h, w = capture.views[0].rgb.shape[:2]
+    return LocateResult(
+        text=text,
+        parsed=None,
+        status=NOT_UNDERSTOOD,
+        message=str(err),
+        frame=capture.frame,
+        presence_prob=0.0,
+        masks=np.zeros((n, h, w), bool),
+        probs=np.zeros((n, h, w), np.float32),
+        view_scores=np.zeros(n),
+        centroid_m=None,
+        centroid_view_m=None,
+        per_view_centroids_m=(None,) * n,
+        chosen_view=None,
+        extent_m=None,
+        candidates=(),
+        chosen_index=None,
+        view_names=tuple(v.name for v in capture.views),
+        refusal=err.to_json(),
+    )

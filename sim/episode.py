@@ -66,7 +66,6 @@ def _spec(args):
 def run(args) -> int:
     import torch
 
-    from perception.command import CommandError
     from sim.episodes.perception_modes import ModeSpec, PerceptionModeError, build_mode
     from sim.episodes.run import EpisodeConfig, run_episode
     from sim.episodes.spec import EpisodeSpecError
@@ -74,13 +73,10 @@ def run(args) -> int:
 
     torch.set_num_threads(max(1, args.threads))
     try:
-        from perception.command import parse_command
-
         spec, auto = _spec(args)
-        parse_command(spec.command)  # a bad command is a usage error, before anything is built
         mode = build_mode(ModeSpec(args.perception, args.geometry, args.checkpoints))
         spec.scene_config()
-    except (EpisodeSpecError, SceneError, PerceptionModeError, CommandError) as e:
+    except (EpisodeSpecError, SceneError, PerceptionModeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto)
@@ -92,7 +88,9 @@ def run(args) -> int:
 def _print(rec: dict, out: Path) -> None:
     mm = lambda v: "-" if v is None else f"{v * 1e3:.1f} mm"  # noqa: E731
     t = rec.get("timings_s", {})
-    print(f"command: {rec['command']!r} -> phrase {rec.get('parse', {}).get('phrase')!r}")
+    parse = rec.get("parse", {})
+    read = parse.get("compact") or f"not understood: {parse.get('refusal', {}).get('message')}"
+    print(f"command: {rec['command']!r} -> {read}")
     print(
         f"perception: {rec['mode']} ({rec.get('weights')}), geometry {rec['geometry']}, "
         f"rig {rec['rig']}: {rec.get('perception', {}).get('message', '-')}"

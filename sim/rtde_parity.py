@@ -212,8 +212,6 @@ def run_rtde(scene, seed, target, kw: dict, pick_config, cfg: ParityConfig, stat
 def run_parity(command: str, scene: str | None = None, seed: int | None = None,
                config: ParityConfig = ParityConfig()) -> ParityResult:  # fmt: skip
     """Perceive once, pick on both backends, compare (see the module doc)."""
-    from perception.command import parse_command
-    from perception.spatial.parser import parse_query
     from sim.episodes.grounding import chosen_object, ground, visible_objects
     from sim.episodes.perception_modes import ModeSpec, Observation, build_mode
     from sim.episodes.rig import capture_fixed
@@ -222,14 +220,14 @@ def run_parity(command: str, scene: str | None = None, seed: int | None = None,
 
     scene = None if scene is None else str(Path(scene).resolve())
     mode = build_mode(ModeSpec(config.perception, config.geometry, config.checkpoints))
-    phrase = parse_command(command).phrase
+    parsed = mode.understand(command)
     nan = float("nan")
     with World(scene, seed=seed) as world:
         sc = capture_fixed(world)
         states = world.object_states()
-        g = ground(parse_query(phrase), states, visible_objects(sc.masks, sc.id_to_name))
-        expected = g["name"] if g["status"] == "found" else None
-        p = mode.locate(Observation(sc.capture, sc.masks, sc.id_to_name, states), phrase)
+        g = ground(parsed, states, visible_objects(sc.masks, sc.id_to_name))
+        expected = g.name if g.status == "found" else None
+        p = mode.locate(Observation(sc.capture, sc.masks, sc.id_to_name, states), parsed)
         target = None if p.centroid_m is None else np.asarray(p.centroid_m, float)
         chosen = chosen_object(target, states) if target is not None else None
         head = (command, scene, seed, config.perception)

@@ -31,6 +31,8 @@ from perception.backbones.base import (
 )
 from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
 
+TEXT_TABLE = "text_features.pt"  # the canonical phrases' MiniLM features, beside the checkpoint
+
 
 @dataclass(frozen=True)
 class SimBackboneConfig:
@@ -216,7 +218,10 @@ class SimBackbone(SemanticBackbone):
         self.net.eval().requires_grad_(False)
         self.net.to(memory_format=torch.channels_last)
         self.d_model = self.net.cfg.d_model
-        self.text_encoder = text_encoder or MiniLMTextEncoder()
+        table = None if checkpoint is None else Path(checkpoint).with_name(TEXT_TABLE)
+        if text_encoder is None:
+            text_encoder = MiniLMTextEncoder(table=table if table and table.is_file() else None)
+        self.text_encoder = text_encoder
 
     def _encode_images(self, rgb: np.ndarray) -> ImageFeatures:
         rgb = check_rgb(rgb, multiple=8)

@@ -1,4 +1,10 @@
-"""Frozen MiniLM text encoder (the packaged all-MiniLM-L6-v2), offline, cached per string."""
+"""Frozen MiniLM text encoder (the packaged all-MiniLM-L6-v2), offline, cached per string.
+
+A closed-vocabulary backbone is only ever asked for its canonical phrases ("red mug", "mug"),
+so their features are computed once at ship time into a feature table beside the checkpoint
+(``write_feature_table``); with it a fresh process conditions on a command without loading
+MiniLM (or importing transformers) at all. Any other text is still encoded live.
+"""
 
 from __future__ import annotations
 
@@ -28,7 +34,12 @@ class MiniLMTextEncoder:
 
     dim = MINILM_DIM
 
-    def __init__(self, model_dir: str | Path | None = None, max_tokens: int = 32) -> None:
+    def __init__(
+        self,
+        model_dir: str | Path | None = None,
+        max_tokens: int = 32,
+        table: str | Path | None = None,
+    ) -> None:
         self.model_dir = Path(model_dir) if model_dir is not None else minilm_path()
         if not (self.model_dir / "config.json").exists():
             raise BackboneError(f"MiniLM model folder {self.model_dir} has no config.json")
@@ -36,6 +47,13 @@ class MiniLMTextEncoder:
         self._model = None
         self._tokenizer = None
         self._cache: dict[str, TextFeatures] = {}
+        if table is not None:
+            self._cache.update(read_feature_table(table))
+
+    @property
+    def loaded(self) -> bool:
+        """Whether the model itself was loaded (text outside the feature table was asked)."""
+        return self._model is not None
 
     def _load(self) -> None:
         from transformers import AutoModel, AutoTokenizer
@@ -81,3 +99,35 @@ class MiniLMTextEncoder:
         pooled = (hidden * mask[..., None]).sum(1) / mask.sum(1, keepdim=True)
         pooled = torch.nn.functional.normalize(pooled, dim=-1)
         return TextFeatures((text,), hidden.clone(), ~mask, pooled.clone())
+
+
+def canonical_phrases(vocabulary: dict) -> list[str]:
+    """Every phrase a closed-vocabulary Localizer asks its backbone for: each class alone and
+    with each colour (``Localizer.backbone_phrases``)."""
+    colours = list(vocabulary.get("colour", {}))
+    classes = list(vocabulary.get("object", {}))
+    return [*classes, *(f"{c} {k}" for c in colours for k in classes)]
+
+
+def write_feature_table(encoder: MiniLMTextEncoder, phrases: Sequence[str], path: str | Path):
+    """Encode ``phrases`` and save {text: (tokens (T, 384), pooled (384,))} to ``path``."""
+    import torch
+
+    feats = {}
+    for t in phrases:
+        f = encoder.encode(t)
+        feats[t] = (f.tokens[0].clone(), f.pooled[0].clone())
+    torch.save({"encoder": "all-MiniLM-L6-v2", "features": feats}, Path(path))
+    return Path(path)
+
+
+def read_feature_table(path: str | Path) -> dict[str, TextFeatures]:
+    """The table written by ``write_feature_table`` as TextFeatures (batch of one) per text."""
+    import torch
+
+    blob = torch.load(Path(path), map_location="cpu", weights_only=True)
+    out = {}
+    for t, (tokens, pooled) in blob["features"].items():
+        pad = torch.zeros(1, tokens.shape[0], dtype=torch.bool)
+        out[t] = TextFeatures((t,), tokens[None].float(), pad, pooled[None].float())
+    return out

@@ -42,18 +42,24 @@ class SelectionError(ValueError):
 
 @dataclass(frozen=True)
 class SpatialConvention:
-    """frame: robot | camera; margins [m] (size_tie_ratio relative)."""
+    """frame: robot | camera; margins [m] (size_tie_ratio relative); near_max_m: "near X" /
+    "next to X" holds within this centre distance [m]; operator_xy_m: where the operator
+    stands, behind the robot, in the base frame [m] ("closest to me")."""
 
     frame: str = "robot"
     relation_margin_m: float = 0.02
     tie_margin_m: float = 0.01
     size_tie_ratio: float = 0.05
     on_top_radius_m: float = 0.06
+    near_max_m: float = 0.25
+    operator_xy_m: tuple[float, float] = (-0.6, 0.0)
 
     def __post_init__(self) -> None:
         if self.frame not in FRAMES:
             raise ValueError(f"SpatialConvention.frame {self.frame!r}; allowed: {FRAMES}")
-        for name in ("relation_margin_m", "tie_margin_m", "size_tie_ratio", "on_top_radius_m"):
+        for name in (
+            "relation_margin_m", "tie_margin_m", "size_tie_ratio", "on_top_radius_m", "near_max_m"
+        ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"SpatialConvention.{name} must be >= 0")
 
@@ -81,7 +87,7 @@ class Selection(NamedTuple):
     reason: str = ""
 
 
-def _centroids(c: np.ndarray, name: str) -> np.ndarray:
+def as_centroids(c: np.ndarray, name: str) -> np.ndarray:
     c = np.asarray(c, dtype=np.float64)
     if c.ndim != 2 or c.shape[1] != 3 or not np.all(np.isfinite(c)):
         raise SelectionError(f"{name} must be a finite (N, 3) array [m], got shape {c.shape}")
@@ -112,7 +118,7 @@ def select_by_criterion(
     """Apply a qualifier criterion (vocabulary.CRITERIA) to the candidates."""
     if criterion not in CRITERIA:
         raise SelectionError(f"unknown criterion {criterion!r}; allowed: {', '.join(CRITERIA)}")
-    c = _centroids(cands.centroids_m, "centroids_m")
+    c = as_centroids(cands.centroids_m, "centroids_m")
     n = len(c)
     k = ordinal or 1
     if n == 0:
@@ -162,7 +168,7 @@ def _sizes(cands: Candidates, n: int) -> np.ndarray:
     return s
 
 
-def _satisfies(
+def relation_holds(
     relation: str, t: np.ndarray, r: np.ndarray, conv: SpatialConvention, overlap: np.ndarray
 ) -> np.ndarray:
     """t (N, 3), r (3,) -> bool (N,) relation holds (see module docstring)."""
@@ -189,7 +195,7 @@ def _satisfies(
     return table[relation]
 
 
-def _overlap(t: np.ndarray, r: np.ndarray, te, re_, conv: SpatialConvention) -> np.ndarray:
+def footprint_overlap(t: np.ndarray, r: np.ndarray, te, re_, conv: SpatialConvention) -> np.ndarray:
     """Horizontal overlap of target boxes with the reference box (robot: x, y; camera: x, z)."""
     axes = [0, 1] if conv.frame == "robot" else [0, 2]
     d = np.abs(t[:, axes] - r[axes])
@@ -198,7 +204,7 @@ def _overlap(t: np.ndarray, r: np.ndarray, te, re_, conv: SpatialConvention) -> 
     return np.linalg.norm(d, axis=1) <= conv.on_top_radius_m
 
 
-def _same_object(dist: np.ndarray, te, re_) -> np.ndarray:
+def same_object(dist: np.ndarray, te, re_) -> np.ndarray:
     """Target candidates that are the reference object itself, detected by both phrases (a
     block half-read as a sphere): centres closer than half the smaller box's thinnest side,
     which two distinct objects, standing apart, cannot be. Without extents: within 1 mm."""
@@ -217,8 +223,8 @@ def select_by_relation(
     """The target candidate that satisfies ``relation`` w.r.t. the best reference."""
     if relation not in RELATIONS:
         raise SelectionError(f"unknown relation {relation!r}; allowed: {', '.join(RELATIONS)}")
-    t = _centroids(targets.centroids_m, "target centroids_m")
-    r = _centroids(references.centroids_m, "reference centroids_m")
+    t = as_centroids(targets.centroids_m, "target centroids_m")
+    r = as_centroids(references.centroids_m, "reference centroids_m")
     if len(t) == 0 or len(r) == 0:
         return Selection(None, relation, None, False, reason="no target or no reference")
     refs = range(len(r))
@@ -228,9 +234,9 @@ def select_by_relation(
     for j in refs:
         te = targets.extents_m
         re_ = None if references.extents_m is None else np.asarray(references.extents_m)[j]
-        ok = _satisfies(relation, t, r[j], convention, _overlap(t, r[j], te, re_, convention))
+        ok = relation_holds(relation, t, r[j], convention, footprint_overlap(t, r[j], te, re_, convention))
         dist = np.linalg.norm(t - r[j], axis=1)
-        ok &= ~_same_object(dist, te, re_)
+        ok &= ~same_object(dist, te, re_)
         pairs += [(float(dist[i]), int(i), j) for i in np.flatnonzero(ok)]
     if not pairs:
         return Selection(None, relation, None, False, reason=f"no target is {relation} a reference")
@@ -250,7 +256,7 @@ def select_by_relation(
 
 def to_camera_frame(c_world: np.ndarray, T_cam_world: np.ndarray) -> np.ndarray:
     """(N, 3) world points [m] -> the camera frame of T_cam_world (4, 4)."""
-    c = _centroids(c_world, "centroids_m")
+    c = as_centroids(c_world, "centroids_m")
     T = np.asarray(T_cam_world, dtype=np.float64)
     if T.shape != (4, 4):
         raise SelectionError(f"T_cam_world must be (4, 4), got {T.shape}")

@@ -77,11 +77,10 @@ def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: 
     """n EpisodeSpecs (explicit objects on the default scene) with expected objects."""
     from importlib import resources
 
-    from perception.command import parse_command
-    from perception.spatial.parser import parse_query
+    from perception.language.parse import NotUnderstood
     from perception.training.queries import sample_query
     from perception.training.vocab import load_vocabulary as load_query_vocab
-    from sim.episodes.grounding import ground
+    from sim.episodes.grounding import ground, understand_command
     from sim.world import World
 
     if n < 1:
@@ -106,12 +105,15 @@ def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: 
                 if q is None:
                     continue
                 cmd = str(rng.choice(TEMPLATES)).format(p=q.text)
-                parsed = parse_query(parse_command(cmd).phrase)
-                if parsed.target_phrase != q.target_phrase:
+                try:
+                    parsed = understand_command(cmd)
+                except NotUnderstood:
+                    continue  # not a command the grammar reads: not a clean episode
+                if parsed.target.surface != q.target_phrase:
                     continue  # a verb or politeness word ate part of the phrase
                 expect = None if q.primary is None else states[q.primary].name
                 g = ground(parsed, states, vis)
-                if g["name"] != expect or g["status"] != ("found" if expect else "not_found"):
+                if g.name != expect or g.status != ("found" if expect else "not_found"):
                     continue  # the oracle reads this command differently: not a clean episode
                 spec = EpisodeSpec(
                     f"r{seed}-{i:04d}-{ctype}",

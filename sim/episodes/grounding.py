@@ -1,74 +1,56 @@
 """Ground truth grounding: which scene object a command names, from the simulator's truth.
 
-The object phrase is mapped to a class and a colour through the vocabulary words of
-``scenes/objects.yaml`` (names and synonyms, longest first); the visible objects of that class
-and colour become candidates at their true centres and sizes, and the qualifier or relation is
-resolved by the same ``perception.spatial.select`` (robot convention) the Localizer uses. This is
+The command is parsed by the same grammar as perception (``perception.language.grammar``) over
+the words of ``scenes/objects.yaml`` (names and every synonym); the visible objects of each
+phrase's class and colour (any class for a generic head) become candidates at their true
+centres and sizes, and the parse is resolved by the same ``perception.spatial.resolve`` (robot
+convention) the Localizer uses. This is
 the oracle perception mode and the source of ``expected_object`` for ad-hoc commands.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from importlib import resources
+from typing import NamedTuple
 
 import numpy as np
+import yaml
 
-GENERIC_WORDS = frozenset({"object", "objects", "thing", "things", "item", "items", "one"})
+from perception.language import build_lexicon
+from perception.language.grammar import understand
+from perception.language.objects import ObjectWords
+from perception.language.parse import CommandParse, ObjectPhrase
+from perception.spatial.resolve import resolve
+from perception.spatial.selection import Candidates, SpatialConvention
+
 MIN_VISIBLE_PX = 8  # an object with fewer ground-truth pixels in every view counts as hidden
 
 
-@dataclass(frozen=True)
-class PhraseTerms:
-    """cls: a vocabulary class, "any" (a generic word) or None (no known class word);
-    color: a vocabulary colour or None; unknown: the words left unexplained."""
-
-    cls: str | None
-    color: str | None
-    unknown: tuple[str, ...]
-
-    @property
-    def known(self) -> bool:
-        return self.cls is not None and not self.unknown
-
-
-class Grounding(dict):
+class Grounding(NamedTuple):
     """status ("found" / "not_found" / "ambiguous"), name (object or None), reason."""
+
+    status: str
+    name: str | None
+    reason: str
 
 
 @functools.lru_cache(maxsize=1)
-def _word_tables() -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
-    from sim.episodes.spec import _objects_yaml
-
-    raw = _objects_yaml()
-
-    def table(section: str) -> tuple[tuple[str, str], ...]:
-        pairs = []
-        for name, entry in raw[section].items():
-            pairs.append((name, name))
-            pairs += [(s, name) for s in entry.get("synonyms", ())]
-        return tuple(sorted(pairs, key=lambda p: -len(p[0])))
-
-    return table("colors"), table("classes")
+def scene_words() -> ObjectWords:
+    """The object words of the scenes' vocabulary (``scenes/objects.yaml``: every colour and
+    class with all its synonyms), with the WordNet lexicon for other words: how the ground
+    truth reads a command."""
+    raw = yaml.safe_load(resources.files("scenes").joinpath("objects.yaml").read_text())
+    vocab = {
+        "colour": {c: list(e.get("synonyms", ())) for c, e in raw["colors"].items()},
+        "object": {c: list(e.get("synonyms", ())) for c, e in raw["classes"].items()},
+    }
+    return ObjectWords(vocab, lambda: build_lexicon(vocab, "auto"))
 
 
-def phrase_terms(phrase: str) -> PhraseTerms:
-    """Map an object phrase ("crimson coffee mug") to (class, colour, unknown words)."""
-    colors, classes = _word_tables()
-    text = f" {' '.join(phrase.lower().split())} "
-    found: dict[str, str | None] = {"color": None, "cls": None}
-    for key, table in (("cls", classes), ("color", colors)):
-        for word, name in table:
-            if f" {word} " in text:
-                found[key] = name
-                text = text.replace(f" {word} ", " ", 1)
-                break
-    words = text.split()
-    rest = [w for w in words if w not in GENERIC_WORDS]
-    cls = found["cls"]
-    if cls is None and len(rest) < len(words):  # "the red object", "the leftmost one"
-        cls = "any"
-    return PhraseTerms(cls, found["color"], tuple(rest))
+def understand_command(text: str) -> CommandParse:
+    """The ground truth's parse of a command (raises NotUnderstood)."""
+    return understand(text, scene_words())
 
 
 def visible_objects(gt_masks: dict[str, np.ndarray], id_to_name: dict[int, str]) -> set[str]:
@@ -84,21 +66,17 @@ def visible_objects(gt_masks: dict[str, np.ndarray], id_to_name: dict[int, str])
     return out
 
 
-def ground(parsed, states, visible: set[str]) -> Grounding:
-    """Resolve a ParsedQuery over ground-truth ObjectStates (only ``visible`` ones count)."""
-    from perception.spatial.selection import Candidates, SpatialConvention, select
+def ground(parse: CommandParse, states, visible: set[str]) -> Grounding:
+    """Resolve a CommandParse over ground-truth ObjectStates (only ``visible`` ones count)."""
 
-    def group(phrase: str):
-        t = phrase_terms(phrase)
-        if not t.known:
-            return None, t
+    def group(phrase: ObjectPhrase) -> list:
         return [
             s
             for s in states
             if s.name in visible
-            and (t.cls == "any" or s.cls == t.cls)
-            and (t.color is None or s.color == t.color)
-        ], t
+            and (phrase.head is None or s.cls == phrase.head)
+            and (phrase.colour is None or s.color == phrase.colour)
+        ]
 
     def cands(objs) -> Candidates:
         return Candidates(
@@ -106,51 +84,31 @@ def ground(parsed, states, visible: set[str]) -> Grounding:
             extents_m=np.array([s.aabb_max_world - s.aabb_min_world for s in objs]).reshape(-1, 3),
         )
 
-    targets, terms = group(parsed.target_phrase)
-    if targets is None:
-        return Grounding(
-            status="not_found",
-            name=None,
-            reason=f"no object is called {parsed.target_phrase!r} "
-            f"(unknown words: {' '.join(terms.unknown) or '-'})",
-        )
+    t = parse.target
+    targets = group(t)
     if not targets:
-        return Grounding(
-            status="not_found",
-            name=None,
-            reason=f"no visible {parsed.target_phrase!r} in the scene",
-        )
-    refs = None
-    if parsed.relation is not None:
-        ref_objs, _ = group(parsed.reference_phrase)
-        if not ref_objs:
-            return Grounding(
-                status="not_found",
-                name=None,
-                reason=f"reference {parsed.reference_phrase!r} not in the scene",
-            )
-        if parsed.reference_criterion is None and len(ref_objs) > 1:
-            return Grounding(
-                status="ambiguous",
-                name=None,
-                reason=f"{len(ref_objs)} objects match the reference {parsed.reference_phrase!r}",
-            )
-        refs = cands(ref_objs)
-    plain = parsed.relation is None and parsed.criterion is None
-    if plain and len(targets) > 1:
-        return Grounding(
-            status="ambiguous",
-            name=None,
-            reason=f"{len(targets)} objects match {parsed.target_phrase!r}: "
-            f"{', '.join(s.name for s in targets)}",
-        )
-    sel = select(parsed, cands(targets), refs, SpatialConvention())
+        return Grounding("not_found", None, f"no visible {t.phrase or 'object'!r} in the scene")
+    refs = []
+    rel = parse.relation
+    if rel is not None:
+        pair = len(rel.references) == 2 and rel.references[0] == rel.references[1]
+        for ref in rel.references:
+            objs = group(ref)
+            if not objs:
+                return Grounding("not_found", None, f"reference {ref.phrase!r} not in the scene")
+            if ref.rank is None and len(objs) > 1 and not pair:
+                return Grounding(
+                    "ambiguous", None, f"{len(objs)} objects match the reference {ref.phrase!r}"
+                )
+            refs.append(cands(objs))
+    if rel is None and t.rank is None and len(targets) > 1:
+        names = ", ".join(s.name for s in targets)
+        return Grounding("ambiguous", None, f"{len(targets)} objects match {t.phrase!r}: {names}")
+    sel = resolve(parse, cands(targets), refs, SpatialConvention())
     if sel.index is None:
-        return Grounding(status="not_found", name=None, reason=sel.reason)
+        return Grounding("not_found", None, sel.reason)
     name = targets[sel.index].name
-    if sel.ambiguous:
-        return Grounding(status="ambiguous", name=name, reason=sel.reason)
-    return Grounding(status="found", name=name, reason=sel.reason)
+    return Grounding("ambiguous" if sel.ambiguous else "found", name, sel.reason)
 
 
 def chosen_object(centroid_m, states, margin_m: float = 0.02) -> str | None:

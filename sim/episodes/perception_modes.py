@@ -1,6 +1,7 @@
 """Perception modes of an episode: the shipped model, the ground-truth oracle and the ablations.
 
-Every mode answers ``locate(obs, phrase) -> Perceived`` with the target in the robot base frame.
+Every mode reads a command with ``understand(text) -> CommandParse`` (raises NotUnderstood) and
+answers ``locate(obs, parse) -> Perceived`` with the target in the robot base frame.
 
 - ``trianguLang``: the shipped default Localizer (``LocalizerConfig()``: the trained backbone
   with geometric instance splitting and spatial selection; see perception/localizer.py for why
@@ -31,7 +32,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from perception.language.parse import CommandParse
 from sim.episodes.grasp_points import grasp_shape, object_points, obstacle_points
+from sim.episodes.grounding import ground, understand_command, visible_objects
 
 GEOMETRIES = ("calibrated", "posefree")
 ABLATIONS = ("no_gasa", "no_pe", "neither", "rbf", "cross_view")
@@ -81,13 +84,6 @@ class Perceived(NamedTuple):
     grasp_center_m: np.ndarray | None = None
 
 
-def _class_hint(phrase: str) -> str | None:
-    from sim.episodes.grounding import phrase_terms
-
-    cls = phrase_terms(phrase).cls
-    return None if cls in (None, "any") else cls
-
-
 class OracleMode:
     """Ground-truth perception (see module doc)."""
 
@@ -97,18 +93,19 @@ class OracleMode:
     def __init__(self, geometry: str = "calibrated") -> None:
         self.geometry = geometry  # recorded only: the truth needs no geometry
 
-    def locate(self, obs: Observation, phrase: str) -> Perceived:
-        from perception.spatial.parser import parse_query
+    def understand(self, text: str) -> CommandParse:
+        """The ground truth's reading of a command (every synonym of the scene vocabulary)."""
+        return understand_command(text)
+
+    def locate(self, obs: Observation, parse: CommandParse) -> Perceived:
         from sim.bench_pick import obstacle_outlines
-        from sim.episodes.grounding import ground, visible_objects
 
         t0 = time.perf_counter()
-        parsed = parse_query(phrase)
-        g = ground(parsed, obs.states, visible_objects(obs.gt_masks, obs.id_to_name))
-        detail = {"parsed": _parsed_json(parsed), "reason": g["reason"], "object": g["name"]}
-        if g["status"] != "found":
-            return _empty(g["status"], g["reason"], {"total": time.perf_counter() - t0}, detail)
-        s = next(s for s in obs.states if s.name == g["name"])
+        g = ground(parse, obs.states, visible_objects(obs.gt_masks, obs.id_to_name))
+        detail = {"parsed": parse.to_json(), "reason": g.reason, "object": g.name}
+        if g.status != "found":
+            return _empty(g.status, g.reason, {"total": time.perf_counter() - t0}, detail)
+        s = next(s for s in obs.states if s.name == g.name)
         iid = next(i for i, n in obs.id_to_name.items() if n == s.name)
         masks = np.stack([obs.gt_masks[v.name] == iid for v in obs.capture.views])
         outlines = _OutlineWorld(obs.states).obstacles(s.name, obstacle_outlines)
@@ -141,12 +138,15 @@ class GTMasksMode:
         self.geometry = geometry
         self.provider = _provider(geometry)
 
-    def locate(self, obs: Observation, phrase: str) -> Perceived:
+    def understand(self, text: str) -> CommandParse:
+        return understand_command(text)
+
+    def locate(self, obs: Observation, parse: CommandParse) -> Perceived:
         from perception.centroid import fit_support_plane
         from perception.instances import build_instances
 
         t0 = time.perf_counter()
-        o = OracleMode(self.geometry).locate(obs, phrase)
+        o = OracleMode(self.geometry).locate(obs, parse)
         if o.status != "found":
             return o
         cap = LocalizerMode._capture_for_geometry(self, obs.capture)
@@ -230,9 +230,13 @@ class LocalizerMode:
         )
         return Capture(views, capture.frame, dict(capture.meta))
 
-    def locate(self, obs: Observation, phrase: str) -> Perceived:
+    def understand(self, text: str) -> CommandParse:
+        """The Localizer's reading of a command (its backbone's words and the lexicon)."""
+        return self.localizer.understand(text)
+
+    def locate(self, obs: Observation, parse: CommandParse) -> Perceived:
         cap = self._capture_for_geometry(obs.capture)
-        res = self.localizer.locate(cap, phrase)
+        res = self.localizer.locate(cap, parse)
         detail = res.to_json()
         timings = dict(res.timings_s)
         if res.centroid_m is None:
@@ -248,7 +252,7 @@ class LocalizerMode:
         ext = None if res.extent_m is None else np.asarray(res.extent_m, float)
         pts = object_points(pts, c, ext)
         obstacles = obstacle_points(pts_all, pts, c, ext)
-        hint = _class_hint(res.parsed.target_phrase)
+        hint = parse.target.head  # the class the command names (None: a generic head)
         gp, axis, gext, gxy = grasp_shape(pts, hint, ext)
         gc = None if gxy is None else np.array([gxy[0], gxy[1], c[2]])
         detail["grasp_shape"] = {"axis_xy": _list(axis), "extent_m": _list(gext)}
@@ -291,10 +295,6 @@ def _empty(status: str, message: str, timings: dict, detail: dict) -> Perceived:
     return Perceived(
         status, message, None, None, None, None, None, None, None, None, timings, detail
     )
-
-
-def _parsed_json(parsed) -> dict:
-    return {k: getattr(parsed, k) for k in getattr(parsed, "__dataclass_fields__", {})}
 
 
 @dataclass(frozen=True)

@@ -185,11 +185,10 @@ def _json_default(x):
 
 
 def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: float) -> dict:
-    from perception.command import parse_command
     from perception.geometry.base import GeometryError
-    from perception.spatial.parser import QueryError, parse_query
+    from perception.language.parse import NotUnderstood
     from sim.episodes.grounding import chosen_object, ground, visible_objects
-    from sim.episodes.perception_modes import Observation, _parsed_json
+    from sim.episodes.perception_modes import Observation
     from sim.episodes.rig import RigError, capture_fixed, capture_wrist
     from sim.world import World
 
@@ -206,8 +205,14 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
             "seed": spec.seed,
             "objects": [o.name for o in world.objects],
         }
-        cmd = parse_command(spec.command)
-        rec["parse"] = {"verb": cmd.verb, "phrase": cmd.phrase}
+        t0 = time.perf_counter()
+        try:  # parsed once, before anything is captured; the parse goes down to perception
+            parsed = perception.understand(spec.command)
+            rec["parse"] = parsed.to_json()
+        except NotUnderstood as e:
+            parsed = None
+            rec["parse"] = {"refusal": e.to_json()}
+        timings["parse"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         try:
             sc = capture_fixed(world) if cfg.rig == "fixed" else capture_wrist(world, backend)
@@ -219,18 +224,15 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         by_name = {s.name: s for s in states}
         obs = Observation(sc.capture, sc.masks, sc.id_to_name, states)
         expect, exp_fail = spec.expect, spec.expected_failure
-        try:
-            parsed = parse_query(cmd.phrase)
-        except QueryError as e:
-            parsed = None
-            rec["parse"]["error"] = str(e)
-        if parsed is not None:
-            rec["parse"]["query"] = _parsed_json(parsed)
-            if cfg.auto_expect:
+        if cfg.auto_expect:
+            if parsed is None:
+                expect, exp_fail = None, "not_understood"
+                rec["expected_reason"] = rec["parse"]["refusal"]["message"]
+            else:
                 g = ground(parsed, states, visible_objects(sc.masks, sc.id_to_name))
-                expect = g["name"] if g["status"] == "found" else None
-                exp_fail = None if expect is not None else g["status"]
-                rec["expected_reason"] = g["reason"]
+                expect = g.name if g.status == "found" else None
+                exp_fail = None if expect is not None else g.status
+                rec["expected_reason"] = g.reason
         rec.update(
             expected_object=expect,
             expected_failure=exp_fail,
@@ -239,11 +241,12 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         data = {"capture": sc, "states": states, "perceived": None, "closure": None, "plan": None}
         backend.clear_trace()
         tcp0 = world.T_world_tcp()[:3, 3].copy()
-        if parsed is None:
-            return _refuse(rec, spec, "not_found", f"bad command: {rec['parse']['error']}", data)
+        if parsed is None:  # nothing moves on a command that was not understood
+            msg = rec["parse"]["refusal"]["message"]
+            return _refuse(rec, spec, "not_understood", msg, data)
         t0 = time.perf_counter()
         try:
-            p = perception.locate(obs, cmd.phrase)
+            p = perception.locate(obs, parsed)
         except GeometryError as e:  # e.g. pose-free views that do not overlap: nothing located
             timings["perception"] = time.perf_counter() - t0
             return _refuse(rec, spec, "not_found", f"perception geometry: {e}", data)

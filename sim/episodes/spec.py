@@ -27,8 +27,11 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-FAILURES = ("not_found", "ambiguous", "unreachable", "unsafe", "grasp_failed", "wrong_object")
-COMMAND_TYPES = ("plain", "colour", "qualifier", "relation", "absent", "ambiguous")
+FAILURES = (
+    "not_understood", "not_found", "ambiguous", "unreachable", "unsafe", "grasp_failed",
+    "wrong_object",
+)  # fmt: skip
+COMMAND_TYPES = ("plain", "colour", "qualifier", "relation", "absent", "ambiguous", "refused")
 _ID_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 _KEYS = {"id", "scene", "command", "expect", "expect_failure", "type"}
 _SCENE_KEYS = {"base", "objects", "seed"}
@@ -102,32 +105,23 @@ class EpisodeSpec:
 
 
 def infer_command_type(command: str, expect: str | None, expect_failure: str | None = None):
-    """plain / colour / qualifier / relation / absent / ambiguous from the parsed command."""
-    if expect is None:
-        return "ambiguous" if expect_failure == "ambiguous" else "absent"
-    from perception.command import parse_command
-    from perception.spatial.parser import parse_query
+    """plain / colour / qualifier / relation / absent / ambiguous / refused from the parse."""
+    from perception.language.parse import NotUnderstood
+    from sim.episodes.grounding import understand_command
 
+    if expect is None:
+        if expect_failure == "not_understood":
+            return "refused"
+        return "ambiguous" if expect_failure == "ambiguous" else "absent"
     try:
-        q = parse_query(parse_command(command).phrase)
-    except ValueError:
+        q = understand_command(command)
+    except NotUnderstood:
         return "plain"
     if q.relation is not None:
         return "relation"
-    if q.criterion is not None:
+    if q.target.rank is not None:
         return "qualifier"
-    colours, _ = _vocab_words()
-    return "colour" if any(w in colours for w in q.target_phrase.split()) else "plain"
-
-
-def _vocab_words() -> tuple[set[str], set[str]]:
-    from sim.objects import load_vocabulary
-
-    raw = _objects_yaml()
-    colours = set(load_vocabulary().colors)
-    for c in raw.get("colors", {}).values():
-        colours.update(w for s in c.get("synonyms", ()) for w in s.split())
-    return colours, set(load_vocabulary().classes)
+    return "colour" if q.target.colour is not None else "plain"
 
 
 def _objects_yaml() -> dict:

@@ -11,7 +11,7 @@ from manipulation import robot_cli
 from manipulation.calibration import HandEyeCalibration
 from perception.capture import Capture
 from perception.result import Instance, LocateResult
-from perception.spatial.parser import parse_query
+from sim.episodes.grounding import understand_command
 
 
 class TruthLocalizer:
@@ -20,11 +20,12 @@ class TruthLocalizer:
     def __init__(self, frame_of=lambda capture: capture.frame):
         self.frame_of = frame_of
 
-    def locate(self, capture, text):
-        parsed = parse_query(text)
-        obj = next(
-            o for o in capture.meta["objects"] if o["class"] == parsed.target_phrase.split()[-1]
-        )
+    def understand(self, text):
+        return understand_command(text)
+
+    def locate(self, capture, parsed):
+        text = parsed.text
+        obj = next(o for o in capture.meta["objects"] if o["class"] == parsed.target.head)
         c, e = np.array(obj["center_world"]), np.array(obj["size_m"])
         frame = self.frame_of(capture)
         if frame.startswith("cam:"):  # express the answer in that camera's frame

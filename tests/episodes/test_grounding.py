@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from perception.spatial.parser import parse_query
-from sim.episodes.grounding import chosen_object, ground, phrase_terms
+from perception.language.parse import NotUnderstood
+from sim.episodes.grounding import chosen_object, ground, understand_command
 from sim.world import ObjectState
 
 
@@ -43,13 +43,18 @@ VISIBLE = {s.name for s in STATES}
         ("red mug", "mug", "red"),
         ("crimson coffee cup", "mug", "red"),
         ("sky blue dice", "cube", "blue"),
-        ("leftmost object", "any", None),
-        ("banana", None, None),
+        ("leftmost object", None, None),
     ],
 )
-def test_phrase_terms(phrase, cls, color):
-    t = phrase_terms(phrase)
-    assert (t.cls, t.color) == (cls, color)
+def test_the_ground_truth_reads_every_synonym(phrase, cls, color):
+    t = understand_command(phrase).target
+    assert (t.head, t.colour) == (cls, color)
+
+
+def test_the_ground_truth_refuses_words_outside_the_vocabulary():
+    with pytest.raises(NotUnderstood) as e:
+        understand_command("banana")
+    assert e.value.code == "unknown_words" and e.value.words == ("banana",)
 
 
 @pytest.mark.parametrize(
@@ -61,18 +66,17 @@ def test_phrase_terms(phrase, cls, color):
         ("bowl", "found", "bowl_0"),
         ("mug right of the bowl", "found", "mug_b"),
         ("green mug", "not_found", None),
-        ("banana", "not_found", None),
         ("leftmost object", "found", "mug_a"),
     ],
 )
 def test_ground(query, status, name):
-    g = ground(parse_query(query), STATES, VISIBLE)
-    assert (g["status"], g["name"]) == (status, name), g["reason"]
+    g = ground(understand_command(query), STATES, VISIBLE)
+    assert (g.status, g.name) == (status, name), g.reason
 
 
 def test_hidden_objects_do_not_count():
-    g = ground(parse_query("bowl"), STATES, VISIBLE - {"bowl_0"})
-    assert g["status"] == "not_found"
+    g = ground(understand_command("bowl"), STATES, VISIBLE - {"bowl_0"})
+    assert g.status == "not_found"
 
 
 def test_chosen_object_by_grown_box():

@@ -67,7 +67,7 @@ def decide(
             index=None if d.index is None else keep[d.index],
             reference_index=None if d.reference_index is None else keep_r[0][d.reference_index],
         )
-    what = parse.target.phrase or "object"
+    what = parse.target.surface or parse.target.phrase or "object"
     if presence < threshold or not targets:
         why = (
             f"presence {presence:.2f} < {threshold:.3f}, {rule}"
@@ -79,7 +79,7 @@ def decide(
     if rel is not None:
         for phrase, rs in zip(rel.references, refs, strict=True):
             if not rs:
-                msg = f"reference {phrase.phrase or 'object'!r} not found"
+                msg = f"reference {phrase.surface or phrase.phrase or 'object'!r} not found"
                 return Decision(NOT_FOUND, msg, reason=msg)
     sel = resolve(parse, candidates(targets), [candidates(r) for r in refs], convention)
     if sel.index is None:

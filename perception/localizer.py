@@ -109,6 +109,11 @@ class Localizer:
         self._lexicon = lexicon
         self._lexicon_built = lexicon is not None
         vocabulary = getattr(backbone, "vocabulary", None)
+        if not vocabulary and lexicon is not None:  # the injected lexicon's concepts
+            vocabulary = {
+                k: {c: list(lexicon.concepts[c]) for c, kind in lexicon.kinds.items() if kind == k}
+                for k in set(lexicon.kinds.values())
+            }
         # the command grammar's object words: the backbone's trained words, WordNet for others
         # (consulted only when a command has a word outside them), or any noun for an
         # open-vocabulary backbone

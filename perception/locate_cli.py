@@ -59,14 +59,11 @@ def run(args: argparse.Namespace) -> int:
     import cv2
 
     from perception.capture import Capture, CaptureError
-    from perception.command import CommandError, parse_command
     from perception.language import WordNetError, describe
     from perception.localizer import Localizer, LocalizerConfig
-    from perception.spatial.parser import QueryError
 
     try:
         capture = Capture.load(args.capture)
-        phrase = parse_command(args.text).phrase
         cfg = LocalizerConfig(
             backbone=args.backbone,
             backbone_checkpoint=args.backbone_checkpoint,
@@ -75,8 +72,8 @@ def run(args: argparse.Namespace) -> int:
             geometry=args.geometry,
             lexicon=args.lexicon,
         )
-        result = Localizer.from_config(cfg).locate(capture, phrase)
-    except (CaptureError, CommandError, QueryError, WordNetError, KeyError, ValueError) as e:
+        result = Localizer.from_config(cfg).locate(capture, args.text)
+    except (CaptureError, WordNetError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -90,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
     (out / "result.json").write_text(json.dumps(doc, indent=1))
     c = doc["centroid_m"]
     where = "" if c is None else f" at [{c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}] m ({result.frame})"
+    if result.parsed is not None:
+        print(f"read as: {result.parsed.compact()}")
     print(f"{result.status}: {result.message}{where}")
     for line in describe(result.substitutions):  # words the backbone was not trained on
         print(f"  {line}")

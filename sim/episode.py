@@ -82,6 +82,9 @@ def run(args) -> int:
     cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto)
     rec = run_episode(spec, mode, cfg, args.out)
     _print(rec, args.out)
+    if rec.get("failure") == "not_understood" and auto:  # an ad-hoc command it cannot act on
+        print(f"not understood: {rec.get('failure_message')}; nothing moved", file=sys.stderr)
+        return 2
     return 0 if rec.get("failure") != "error" else 1
 
 

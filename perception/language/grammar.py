@@ -491,8 +491,9 @@ def understand(text: object, vocab: ObjectWords, max_chars: int = MAX_CHARS) -> 
         )  # fmt: skip
     unknown = vocab.unknown_words(tokens, W.GRAMMAR_WORDS | _SHADES | _SEPARATORS | {"'s"})
     if unknown:
-        known = len(tokens) - len(unknown)
-        code = "gibberish" if known == 0 else "unknown_words"
+        # nothing known and no single plain word ("rm -f *.txt", "asdf qwer"): gibberish
+        plain_word = len(tokens) == 1 and tokens[0].isalpha()
+        code = "gibberish" if set(tokens) <= set(unknown) and not plain_word else "unknown_words"
         names = ", ".join(repr(u) for u in unknown[:6])
         raise NotUnderstood(code, f"I did not understand {names}", tuple(unknown))
     return _Parser(text, tokens, vocab).command()

@@ -113,7 +113,8 @@ class ObjectPhrase:
 
     @property
     def substitutions(self) -> tuple[WordMeaning, ...]:
-        return tuple(m for m in self.meanings if not m.direct)
+        """The words read through the WordNet lexicon."""
+        return tuple(m for m in self.meanings if m.via.startswith("wordnet"))
 
     def compact(self) -> str:
         parts = [p for p in (self.colour, self.head or "*") if p]

@@ -111,7 +111,7 @@ class OracleMode:
         outlines = _OutlineWorld(obs.states).obstacles(s.name, obstacle_outlines)
         return Perceived(
             "found",
-            f"ground truth: {g['reason']}",
+            f"ground truth: {g.reason}",
             s.center_world.copy(),
             s.center_world.copy(),
             np.asarray(s.size_m, float),

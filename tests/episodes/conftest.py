@@ -17,7 +17,12 @@ class StubPerception:
         self.status, self.error = status, error
         self.calls = 0
 
-    def locate(self, obs, phrase):
+    def understand(self, text):
+        from sim.episodes.grounding import understand_command
+
+        return understand_command(text)
+
+    def locate(self, obs, parse):
         from sim.episodes.perception_modes import Perceived
 
         self.calls += 1

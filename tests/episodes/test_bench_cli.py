@@ -27,16 +27,16 @@ episodes:
     scene:
       objects:
         - {name: ball_0, class: ball, color: yellow, xy: [0.62, -0.20]}
-    command: "pick up the exploding ball"
+    command: "pick up the ball, please"
     expect: ball_0
 """
 
 
 class _CrashingOracle(pm.OracleMode):
-    def locate(self, obs, phrase):
-        if "exploding" in phrase:
+    def locate(self, obs, parse):
+        if "please" in parse.text:  # the crash trigger
             raise RuntimeError("perception exploded")
-        return super().locate(obs, phrase)
+        return super().locate(obs, parse)
 
 
 def _bench(tmp_path, *extra):
@@ -127,9 +127,14 @@ def test_episode_cli_demo_and_bad_command(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "report.png" in out and "SUCCESS" in out
     rec = json.loads((tmp_path / "episode.json").read_text())
-    assert rec["parse"]["query"]["relation"] is not None and rec["success"]
+    assert rec["parse"]["relation"] is not None and rec["success"]
     assert main(["episode", "--command", "   ", "--out", str(tmp_path / "x")]) == 2
     assert "empty" in capsys.readouterr().err
+    for bad in ("pick up the red violin", "don't grab the cube", "rm -f *.txt"):
+        assert main(["episode", "--command", bad, "--out", str(tmp_path / "y")]) == 2
+        assert "not understood" in capsys.readouterr().err
+        rec = json.loads((tmp_path / "y" / "episode.json").read_text())
+        assert rec["failure"] == "not_understood" and rec["motion"]["trace_samples"] == 0
 
 
 def test_adhoc_command_expected_from_ground_truth(tmp_path, capsys):
@@ -157,10 +162,8 @@ def test_adhoc_command_expected_from_ground_truth(tmp_path, capsys):
 
 @pytest.mark.parametrize("n", [3])
 def test_random_episodes_are_held_out_and_consistent(n):
-    from perception.command import parse_command
-    from perception.spatial.parser import parse_query
     from sim.episodes.generate import HELD_OUT_SEED, TRAIN_VAL_SEED_RANGES, generate_episodes
-    from sim.episodes.grounding import ground, visible_objects
+    from sim.episodes.grounding import ground, understand_command, visible_objects
     from sim.world import World
 
     specs = generate_episodes(n, HELD_OUT_SEED, ("qualifier", "relation", "absent"))
@@ -171,9 +174,9 @@ def test_random_episodes_are_held_out_and_consistent(n):
         with World(s.scene_config()) as w:
             sc = w.capture_with_masks(w.fixed_camera_names)
             g = ground(
-                parse_query(parse_command(s.command).phrase),
+                understand_command(s.command),
                 w.object_states(),
                 visible_objects(sc.masks, sc.id_to_name),
             )
-        assert g["name"] == s.expect
+        assert g.name == s.expect
     assert specs == generate_episodes(n, HELD_OUT_SEED, ("qualifier", "relation", "absent"))

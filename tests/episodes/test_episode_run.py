@@ -33,7 +33,7 @@ def test_oracle_episode_succeeds_and_writes_outputs(tmp_path, cube_spec):
     doc = json.loads((tmp_path / "episode.json").read_text())
     assert KEYS <= set(doc)
     assert {"perception", "planning", "execution", "total"} <= set(doc["timings_s"])
-    assert doc["parse"]["phrase"] == "the green cube" and doc["parse"]["verb"] == "pick up"
+    assert doc["parse"]["compact"] == "green cube" and doc["parse"]["verb"] == "pick up"
     assert rec["success"] and rec["failure"] is None, rec.get("failure_message")
     assert rec["chosen_object"] == rec["expected_object"] == "cube_0"
     assert rec["lifted_object"] == "cube_0" and rec["held"]
@@ -43,12 +43,23 @@ def test_oracle_episode_succeeds_and_writes_outputs(tmp_path, cube_spec):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
-@pytest.mark.parametrize("command", ["pick up the red ball", "grab the banana, please"])
-def test_absent_target_ends_not_found_without_motion(command, fast_config):
-    spec = EpisodeSpec("absent", command, None, None, cube_objects())
+@pytest.mark.parametrize(
+    "command, failure",
+    [
+        ("pick up the red ball", "not_found"),
+        ("pick up the third cube", "not_found"),  # an ordinal beyond the one cube
+        ("grab the banana, please", "not_understood"),
+        ("don't pick up the cube", "not_understood"),
+        ("rm -f *.txt", "not_understood"),
+    ],
+)
+def test_absent_or_refused_target_ends_without_motion(command, failure, fast_config):
+    spec = EpisodeSpec("absent", command, None, None, cube_objects(), expect_failure=failure)
     rec = run_episode(spec, OracleMode(), fast_config)
-    assert rec["failure"] == "not_found" and rec["success"] and not rec["target_found"]
+    assert rec["failure"] == failure and rec["success"] and not rec["target_found"]
     assert rec["motion"]["trace_samples"] == 0 and rec["motion"]["gripper_closures"] == 0
+    if failure == "not_understood":
+        assert rec["parse"]["refusal"]["message"] == rec["failure_message"]
 
 
 def test_ambiguous_command_refused_without_motion(fast_config):

@@ -5,6 +5,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from sim.episodes.grounding import understand_command
+
 from perception.capture import Capture, View
 from sim.episodes.perception_modes import (
     LocalizerMode,
@@ -99,15 +101,14 @@ def test_localizer_mode_maps_view0_frame_to_base_and_filters_points():
     mask[0] = True
     fake = _FakeLocalizer(pts, np.array([0.0, 0.0, 0.47]), mask)
     mode = LocalizerMode("trianguLang", fake, "posefree", "random")
-    p = mode.locate(Observation(cap, {}, {}), "green cube")
+    p = mode.locate(Observation(cap, {}, {}), understand_command("green cube"))
     assert np.allclose(p.centroid_m, [0.1, 0.2, 0.03])
     assert p.class_hint == "cube" and p.points_m is None  # body grasp: plan-view rectangle
     assert abs(abs(p.principal_axis_xy[0]) - 1.0) < 1e-6
     assert np.allclose(p.extent_m, [0.04, 0.02, 0.03], atol=1e-6)  # the table point dropped
     # pose-free perception sees only view 0's calibration
     assert fake.seen[0].T_world_cam is not None and fake.seen[1].T_world_cam is None
-    fake.res.parsed.target_phrase = "white bowl"
-    p = mode.locate(Observation(cap, {}, {}), "white bowl")
+    p = mode.locate(Observation(cap, {}, {}), understand_command("white bowl"))
     assert p.class_hint == "bowl" and len(p.points_m) == H * W - 1  # rim grasp: the points
     assert np.allclose(p.points_m[:, 2], 0.03)
 

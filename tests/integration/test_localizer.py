@@ -8,7 +8,8 @@ import pytest
 from perception.capture import Capture, CaptureError, View
 from perception.instances import InstanceConfig
 from perception.localizer import Localizer, LocalizerConfig
-from perception.spatial.parser import QueryError
+from perception.result import NOT_UNDERSTOOD
+from perception.spatial.vocabulary import QUALIFIER_INDEX
 
 
 def _capture(n=3, hw=(64, 64), seed=0):
@@ -51,7 +52,7 @@ def test_locate_returns_consistent_shapes_and_caches_capture(localizer):
     # a second query on the same capture reuses geometry and image features
     r2 = localizer.locate(cap, "leftmost cube")
     assert "image_encoder" not in r2.timings_s and "decoder" in r2.timings_s
-    assert r2.parsed.criterion is not None
+    assert r2.parsed.target.rank.criterion == "leftmost"
     doc = r2.to_json()
     assert doc["text"] == "leftmost cube" and set(doc["mask_pixels"]) == {"cam0", "cam1", "cam2"}
     if r1.found:
@@ -94,16 +95,16 @@ def test_decoder_gets_the_qualifier_only_when_configured(localizer, conditioned)
 
     cfg = dataclasses.replace(localizer.config, decoder_qualifier=conditioned)
     loc = Localizer(localizer.backbone, Spy(localizer.decoder), localizer.geometry, cfg)
-    parsed_index = loc.locate(_capture(), "the leftmost mug").parsed.qualifier_index
-    assert parsed_index != 0  # the parser marks the qualifier
-    assert seen[0] == (parsed_index if conditioned else 0)
+    assert loc.locate(_capture(), "the leftmost mug").parsed.target.rank.criterion == "leftmost"
+    assert seen[0] == (QUALIFIER_INDEX["leftmost"] if conditioned else 0)
 
 
 def test_locate_rejects_bad_queries_and_mismatched_views(localizer):
     cap = _capture()
-    for bad in ["", "   ", "x" * 500]:
-        with pytest.raises(QueryError):
-            localizer.locate(cap, bad)
+    for bad in ["", "   ", "x" * 500, "don't pick up the mug", "rm -f *.txt", "the cube and the ball"]:
+        r = localizer.locate(cap, bad)  # refused before perception runs, with the reason
+        assert r.status == NOT_UNDERSTOOD and r.centroid_m is None and not r.masks.any()
+        assert r.refusal["code"] and r.message and r.to_json()["refusal"] == r.refusal
     small = _capture(1, (32, 32)).views[0]
     mixed = Capture(
         (cap.views[0], View("small", small.rgb, small.depth_m, small.K, small.T_world_cam))
@@ -170,7 +171,7 @@ def test_locate_cli_writes_masks_overlay_and_json(tmp_path):
     )
     assert rc in (0, 1)  # found or not: random weights
     doc = json.loads((out / "result.json").read_text())
-    assert doc["parsed"]["target_phrase"] == "red mug"
+    assert doc["parsed"]["compact"] == "red mug" and doc["parsed"]["verb"] == "grab"
     assert (out / "overlay.png").exists() and (out / "cam0_mask.png").exists()
     assert (
         main(["locate", "--capture", str(tmp_path / "nope"), "--text", "mug", "--out", str(out)])

@@ -75,7 +75,7 @@ def test_the_backbone_gets_trained_words_and_the_result_lists_them(backbone, wor
         ("cup", "mug"),
         ("carton", "box"),
     ]
-    assert r.parsed.target_phrase == "crimson cup"  # the user's words are kept
+    assert r.parsed.target.surface == "crimson cup"  # the user's words are kept
     doc = r.to_json()
     assert [s["concept"] for s in doc["substitutions"]] == ["red", "mug", "box"]
     if not r.found:
@@ -87,8 +87,19 @@ def test_without_a_lexicon_phrases_go_in_unchanged(backbone):
 
     rec = _Recording(backbone)
     loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(lexicon="none"))
-    r = loc.locate(_capture(), "the crimson cup")
+    r = loc.locate(_capture(), "the crimson cup")  # an open vocabulary: words as written
     assert rec.texts == ["crimson cup"] and r.substitutions == ()
+
+
+def test_without_a_lexicon_a_closed_vocabulary_refuses_unseen_words(backbone):
+    from perception.geometry import build_provider
+
+    rec = _Recording(backbone)
+    rec.vocabulary = VOCAB
+    loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(lexicon="none"))
+    r = loc.locate(_capture(), "the crimson cup")
+    assert r.status == "not_understood" and rec.texts == []
+    assert r.refusal["words"] == ["crimson", "cup"]
 
 
 def test_from_config_builds_the_lexicon_from_the_checkpoint_vocabulary(

@@ -6,7 +6,8 @@ import numpy as np
 
 from perception.decision import decide
 from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
-from perception.spatial.parser import parse_query
+from perception.language.grammar import understand
+from perception.language.objects import ObjectWords
 from perception.spatial.selection import SpatialConvention
 
 
@@ -22,9 +23,14 @@ BALLS = [
 ]
 
 
+WORDS = ObjectWords({"object": {"ball": [], "mug": [], "plate": []}})
+
+
 def _decide(text, targets, refs=(), threshold=0.705, candidate_threshold=None):
+    parse = understand(text, WORDS)
+    refs = [list(refs)] if parse.relation is not None else []
     return decide(
-        parse_query(text), list(targets), list(refs), targets[0].score if targets else 0.0,
+        parse, list(targets), refs, targets[0].score if targets else 0.0,
         threshold, "instance_consensus", SpatialConvention(), 0.1, candidate_threshold,
     )  # fmt: skip
 
@@ -38,7 +44,7 @@ def test_an_instance_below_the_presence_threshold_is_no_selection_candidate():
 
 def test_candidate_threshold_filters_references_and_maps_their_indices_back():
     plate_weak = _inst([0.46, 0.29, 0.03], [0.02, 0.03, 0.07], 0.40)
-    plate = _inst([0.76, 0.12, 0.01], [0.17, 0.17, 0.02], 0.99)
+    plate = _inst([0.62, 0.18, 0.01], [0.17, 0.17, 0.02], 0.99)
     mugs = [
         _inst([0.68, -0.27, 0.04], [0.08] * 3, 0.99),
         _inst([0.49, 0.29, 0.04], [0.08] * 3, 0.9),

@@ -296,7 +296,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
             f"centroid {np.round(result.centroid_m, 4).tolist()} in {result.frame!r} -> base "
             f"{np.round(p_base, 4).tolist()} m ({how})"
         )
-        hint = parsed.target.head  # the class the command names (None: a generic head)
+        hint = getattr(result, "chosen_class", None) or parsed.target.head
         q_start = np.asarray(backend.get_state().q_rad) if backend else _parse_q(args.q_start)
         plan, cmds, trajs = plan_pick(p_base, extent, hint, q_start, config)
         lines = describe_plan(p_base, plan, cmds, trajs, q_start, config)

@@ -59,9 +59,10 @@ def decide(
     if candidate_threshold is not None:
         keep = [i for i, t in enumerate(targets) if t.score >= candidate_threshold]
         keep_r = [[i for i, r in enumerate(rs) if r.score >= candidate_threshold] for rs in refs]
+        kept_refs = [[rs[i] for i in k] for rs, k in zip(refs, keep_r, strict=True)]
         d = decide(
-            parse, [targets[i] for i in keep], [[rs[i] for i in k] for rs, k in zip(refs, keep_r)],
-            presence, threshold, rule, convention, ambiguity_margin,
+            parse, [targets[i] for i in keep], kept_refs, presence, threshold, rule, convention,
+            ambiguity_margin,
         )  # fmt: skip
         return d._replace(
             index=None if d.index is None else keep[d.index],

@@ -11,7 +11,6 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
@@ -364,11 +363,14 @@ class Localizer:
         self, state: _CaptureState, phrase: ObjectPhrase, qualifier_index: int, timings: dict
     ) -> Proposal:
         """One object phrase's instances; a generic head unites its classes' instances."""
+        phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
-            for p in self.backbone_phrases(phrase)
+            for p in phrases
         ]
-        return props[0] if len(props) == 1 else merge_proposals(props)
+        if len(props) == 1:
+            return props[0]
+        return merge_proposals(props, list(self.words.classes))  # a generic head's classes
 
     def locate(
         self, capture: Capture, query: str | CommandParse, keep_proposals: bool = False
@@ -384,7 +386,8 @@ class Localizer:
             try:
                 parsed = self.understand(query)
             except NotUnderstood as e:
-                return refused_result(str(query), e, capture)
+                res = refused_result(str(query), e, capture)
+                return dataclasses.replace(res, timings_s={"total": time.perf_counter() - t_start})
         text = parsed.text
         before = self._state
         state = self.set_capture(capture)
@@ -394,7 +397,7 @@ class Localizer:
         qualifier_index = 0
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
-        targets, presence, probs, model_probs = self._propose_phrase(
+        targets, presence, probs, model_probs, labels = self._propose_phrase(
             state, parsed.target, qualifier_index, timings
         )
         ref_lists: list[list[Instance]] = []
@@ -418,6 +421,10 @@ class Localizer:
         timings["total"] = time.perf_counter() - t_start
         refs = ref_lists[0] if ref_lists else []
         res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
+        if decision.index is not None:  # the chosen object's class (a generic head's, too)
+            res = dataclasses.replace(
+                res, chosen_class=labels[decision.index] if labels else parsed.target.head
+            )
         return dataclasses.replace(res, proposal_probs=model_probs) if keep_proposals else res
 
     def _result(

@@ -30,29 +30,31 @@ class Proposal(NamedTuple):
     presence: float
     probs: np.ndarray
     model_probs: np.ndarray
+    labels: tuple[str, ...] = ()  # per instance, the phrase that found it (merged proposals)
 
 
-
-def merge_proposals(props: list[Proposal]) -> Proposal:
+def merge_proposals(props: list[Proposal], labels: list[str]) -> Proposal:
     """Several phrases' proposals as one ("the red one": every class with that colour): their
     instances together (member indices shifted into the stacked maps), the same object found
-    by two phrases kept once at its better score; presence the best of them."""
+    by two phrases kept once at its better score, each labelled with its phrase's label (the
+    class, for the grasp planner); presence the best of them."""
     offsets = np.cumsum([0] + [p.probs.shape[1] for p in props[:-1]])
-    merged: list[Instance] = []
-    for p, off in zip(props, offsets, strict=True):
+    merged: list[tuple[Instance, str]] = []
+    for p, off, label in zip(props, offsets, labels, strict=True):
         for inst in p.instances:
             members = tuple((v, int(q + off)) for v, q in inst.members)
-            merged.append(dataclasses.replace(inst, members=members))
-    merged.sort(key=lambda i: -i.score)
-    kept: list[Instance] = []
-    for inst in merged:
-        if all(np.linalg.norm(inst.center_m - k.center_m) >= SAME_INSTANCE_M for k in kept):
-            kept.append(inst)
+            merged.append((dataclasses.replace(inst, members=members), label))
+    merged.sort(key=lambda il: -il[0].score)
+    kept: list[tuple[Instance, str]] = []
+    for inst, label in merged:
+        if all(np.linalg.norm(inst.center_m - k.center_m) >= SAME_INSTANCE_M for k, _ in kept):
+            kept.append((inst, label))
     return Proposal(
-        kept,
+        [i for i, _ in kept],
         max(p.presence for p in props),
         np.concatenate([p.probs for p in props], axis=1),
         np.concatenate([p.model_probs for p in props], axis=1),
+        tuple(label for _, label in kept),
     )
 
 

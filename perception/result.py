@@ -66,7 +66,9 @@ class LocateResult:
     "best query" is taken over), only when asked for;
     substitutions: words of the target / reference phrase read through the lexicon
     (perception.language.parse.WordMeaning); parsed: the CommandParse (None when refused);
-    refusal: for status not_understood, the NotUnderstood's code, message and words.
+    refusal: for status not_understood, the NotUnderstood's code, message and words;
+    chosen_class: the class of the chosen instance when the vocabulary names it (the command's
+    head, or for a generic head the class phrase that found it), else None.
     """
 
     text: str
@@ -93,6 +95,7 @@ class LocateResult:
     proposal_probs: np.ndarray | None = None
     substitutions: tuple = ()
     refusal: dict | None = None
+    chosen_class: str | None = None
 
     @property
     def found(self) -> bool:
@@ -125,6 +128,7 @@ class LocateResult:
             "references": [c.to_json() for c in self.references],
             "reference_index": self.reference_index,
             "selection_reason": self.selection_reason,
+            "chosen_class": self.chosen_class,
             "substitutions": [s._asdict() for s in self.substitutions],
             "mask_pixels": {
                 n: int(m.sum()) for n, m in zip(self.view_names, self.masks, strict=False)

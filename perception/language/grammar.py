@@ -221,6 +221,9 @@ class _Parser:
     def _head(self, st: _Phrase) -> None:
         heads: list[tuple[WordMeaning, list[str]]] = []
         while not self.done:
+            if self.vocab.noun_modifier(self._words()):
+                self.take(1, "modifier")  # "coffee" in "coffee cup": names no object itself
+                continue
             ow = self.object_word()
             g = self.grammar()
             if ow is not None and ow[1].kind == "object" and (g is None or ow[0] >= g[0]):

@@ -117,6 +117,22 @@ class ObjectWords:
         bases = self.lexicon.wordnet.base_forms(word, "n")
         return bool(bases) and word not in bases
 
+    def noun_modifier(self, tokens: Sequence[str]) -> bool:
+        """Is ``tokens[0]`` a noun that WordNet knows, modifying the object word right after it
+        ("coffee" in "coffee cup", "tea" in "tea cup")? Such a word names no object itself."""
+        from perception.language.words import GRAMMAR_WORDS
+
+        if len(tokens) < 2 or self.open or self.lexicon is None:
+            return False
+        w = tokens[0]
+        if w in GRAMMAR_WORDS or (w,) in self._entries or not w.isalpha():
+            return False
+        nxt = self.lookup(tokens[1:])
+        if nxt is None or nxt[1].kind != "object":
+            return False
+        wn = self.lexicon.wordnet
+        return any(wn.synsets(b, "n") for b in wn.base_forms(w, "n"))
+
     def unknown_words(self, tokens: Sequence[str], grammar: Iterable[str]) -> list[str]:
         """Tokens that are neither grammar nor an object word, in order (each once)."""
         grammar = frozenset(grammar)
@@ -128,6 +144,9 @@ class ObjectWords:
                 i += 1
                 continue
             hit = self.lookup(tokens[i:])
+            if hit is None and self.noun_modifier(tokens[i:]):
+                i += 1
+                continue
             if hit is None:
                 if t not in out:
                     out.append(t)

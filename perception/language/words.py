@@ -123,8 +123,8 @@ _RANKS: dict[str, tuple[str, str | None]] = {
         ("bottommost", "bottom", "lower", "lowest", "at the bottom"), ("bottommost", None)),
     **dict.fromkeys(
         ("center", "centre", "central", "middle", "centermost", "centremost", "in the middle",
-         "in the center", "in the centre", "at the center", "at the centre", "in the middle of the table",
-         "in the center of the table"), ("center", None)),
+         "in the center", "in the centre", "at the center", "at the centre",
+         "in the middle of the table", "in the center of the table"), ("center", None)),
     **dict.fromkeys(("mid-depth", "middle depth"), ("mid_depth", None)),
 }  # fmt: skip
 # "the second cube from the left": the criterion that counts from that side

@@ -58,7 +58,11 @@ class SpatialConvention:
         if self.frame not in FRAMES:
             raise ValueError(f"SpatialConvention.frame {self.frame!r}; allowed: {FRAMES}")
         for name in (
-            "relation_margin_m", "tie_margin_m", "size_tie_ratio", "on_top_radius_m", "near_max_m"
+            "relation_margin_m",
+            "tie_margin_m",
+            "size_tie_ratio",
+            "on_top_radius_m",
+            "near_max_m",
         ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"SpatialConvention.{name} must be >= 0")
@@ -234,7 +238,9 @@ def select_by_relation(
     for j in refs:
         te = targets.extents_m
         re_ = None if references.extents_m is None else np.asarray(references.extents_m)[j]
-        ok = relation_holds(relation, t, r[j], convention, footprint_overlap(t, r[j], te, re_, convention))
+        ok = relation_holds(
+            relation, t, r[j], convention, footprint_overlap(t, r[j], te, re_, convention)
+        )
         dist = np.linalg.norm(t - r[j], axis=1)
         ok &= ~same_object(dist, te, re_)
         pairs += [(float(dist[i]), int(i), j) for i in np.flatnonzero(ok)]

@@ -114,6 +114,8 @@ def score_query(ctx, q, res, geo_name, held_out_words=()) -> dict:
     gt = ctx.gt_masks == q.primary + 1  # (N, H, W)
     vis = gt.reshape(gt.shape[0], -1).sum(1) > 0
     props = res.proposal_probs
+    if props is None:  # refused before perception (not understood): no proposal at all
+        props = np.zeros((gt.shape[0], 1, *gt.shape[1:]), np.float32)
     ious, oracle, recall = [], [], []
     for n in np.flatnonzero(vis):
         pred = res.masks[n] if found else np.zeros_like(gt[n])

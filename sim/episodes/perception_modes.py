@@ -252,7 +252,7 @@ class LocalizerMode:
         ext = None if res.extent_m is None else np.asarray(res.extent_m, float)
         pts = object_points(pts, c, ext)
         obstacles = obstacle_points(pts_all, pts, c, ext)
-        hint = parse.target.head  # the class the command names (None: a generic head)
+        hint = res.chosen_class  # the class the command names, or the one found for "the red one"
         gp, axis, gext, gxy = grasp_shape(pts, hint, ext)
         gc = None if gxy is None else np.array([gxy[0], gxy[1], c[2]])
         detail["grasp_shape"] = {"axis_xy": _list(axis), "extent_m": _list(gext)}

@@ -150,10 +150,10 @@ def parse_episodes(doc, source: str = "<episodes>", base_dir: Path | None = None
         raise EpisodeSpecError(
             source, "-", "episodes", "the file needs a top-level 'episodes' list"
         )
-    extra = set(doc) - {"episodes"}
+    extra = set(doc) - {"episodes", "scenes"}  # scenes: YAML anchors the episodes share
     if extra:
         raise EpisodeSpecError(
-            source, "-", sorted(extra)[0], "unknown top-level key; allowed: episodes"
+            source, "-", sorted(extra)[0], "unknown top-level key; allowed: episodes, scenes"
         )
     items = doc["episodes"]
     if not isinstance(items, list) or not items:

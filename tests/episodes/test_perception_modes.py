@@ -5,9 +5,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sim.episodes.grounding import understand_command
-
 from perception.capture import Capture, View
+from sim.episodes.grounding import understand_command
 from sim.episodes.perception_modes import (
     LocalizerMode,
     ModeSpec,
@@ -67,13 +66,14 @@ class _FakeLocalizer:
         self.res = SimpleNamespace(
             status="found", message="ok", frame="cam:front", centroid_m=c_cam,
             centroid_view_m=c_cam, extent_m=np.array([0.05, 0.05, 0.05]), masks=mask,
-            parsed=SimpleNamespace(target_phrase="green cube"), timings_s={"total": 0.1},
+            chosen_class=None, timings_s={"total": 0.1},
             to_json=lambda: {"status": "found"},
         )  # fmt: skip
         self.seen = None
 
-    def locate(self, capture, phrase):
+    def locate(self, capture, parse):
         self.seen = capture
+        self.res.chosen_class = parse.target.head
         return self.res
 
     def set_capture(self, capture):

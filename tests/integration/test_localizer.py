@@ -101,7 +101,14 @@ def test_decoder_gets_the_qualifier_only_when_configured(localizer, conditioned)
 
 def test_locate_rejects_bad_queries_and_mismatched_views(localizer):
     cap = _capture()
-    for bad in ["", "   ", "x" * 500, "don't pick up the mug", "rm -f *.txt", "the cube and the ball"]:
+    for bad in [
+        "",
+        "   ",
+        "x" * 500,
+        "don't pick up the mug",
+        "rm -f *.txt",
+        "the cube and the ball",
+    ]:
         r = localizer.locate(cap, bad)  # refused before perception runs, with the reason
         assert r.status == NOT_UNDERSTOOD and r.centroid_m is None and not r.masks.any()
         assert r.refusal["code"] and r.message and r.to_json()["refusal"] == r.refusal

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from perception.decision import decide
-from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
+from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
 from perception.spatial.selection import SpatialConvention
 
 

@@ -118,8 +118,9 @@ class ObjectWords:
         return bool(bases) and word not in bases
 
     def noun_modifier(self, tokens: Sequence[str]) -> bool:
-        """Is ``tokens[0]`` a noun that WordNet knows, modifying the object word right after it
-        ("coffee" in "coffee cup", "tea" in "tea cup")? Such a word names no object itself."""
+        """Is ``tokens[0]`` a noun (and no adjective) that WordNet knows, modifying the object
+        word right after it ("coffee" in "coffee cup", "tea" in "tea cup")? Such a word names
+        no object itself and is recorded with the role "modifier"."""
         from perception.language.words import GRAMMAR_WORDS
 
         if len(tokens) < 2 or self.open or self.lexicon is None:
@@ -131,6 +132,8 @@ class ObjectWords:
         if nxt is None or nxt[1].kind != "object":
             return False
         wn = self.lexicon.wordnet
+        if any(wn.synsets(b, "a") for b in wn.base_forms(w, "a")):
+            return False  # an adjective ("glowing") says something we cannot check: refused
         return any(wn.synsets(b, "n") for b in wn.base_forms(w, "n"))
 
     def unknown_words(self, tokens: Sequence[str], grammar: Iterable[str]) -> list[str]:

@@ -194,6 +194,15 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
 
     timings = rec.setdefault("timings_s", {})
     rec.update(expected_object=spec.expect, expected_failure=spec.expected_failure)
+    t0 = time.perf_counter()
+    try:  # parsed once, before anything is built or moved; the parse goes down to perception
+        parsed = perception.understand(spec.command)
+        rec["parse"] = parsed.to_json()
+    except NotUnderstood as e:
+        rec["parse"] = {"refusal": e.to_json()}
+        timings["parse"] = time.perf_counter() - t0
+        return _not_understood(rec, spec, cfg, e)
+    timings["parse"] = time.perf_counter() - t0
     world = World(spec.scene_config(), seed=spec.seed)
     backend = tcp0 = None
     try:
@@ -206,14 +215,6 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
             "objects": [o.name for o in world.objects],
         }
         t0 = time.perf_counter()
-        try:  # parsed once, before anything is captured; the parse goes down to perception
-            parsed = perception.understand(spec.command)
-            rec["parse"] = parsed.to_json()
-        except NotUnderstood as e:
-            parsed = None
-            rec["parse"] = {"refusal": e.to_json()}
-        timings["parse"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
         try:
             sc = capture_fixed(world) if cfg.rig == "fixed" else capture_wrist(world, backend)
         except RigError as e:
@@ -225,14 +226,10 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         obs = Observation(sc.capture, sc.masks, sc.id_to_name, states)
         expect, exp_fail = spec.expect, spec.expected_failure
         if cfg.auto_expect:
-            if parsed is None:
-                expect, exp_fail = None, "not_understood"
-                rec["expected_reason"] = rec["parse"]["refusal"]["message"]
-            else:
-                g = ground(parsed, states, visible_objects(sc.masks, sc.id_to_name))
-                expect = g.name if g.status == "found" else None
-                exp_fail = None if expect is not None else g.status
-                rec["expected_reason"] = g.reason
+            g = ground(parsed, states, visible_objects(sc.masks, sc.id_to_name))
+            expect = g.name if g.status == "found" else None
+            exp_fail = None if expect is not None else g.status
+            rec["expected_reason"] = g.reason
         rec.update(
             expected_object=expect,
             expected_failure=exp_fail,
@@ -241,9 +238,6 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         data = {"capture": sc, "states": states, "perceived": None, "closure": None, "plan": None}
         backend.clear_trace()
         tcp0 = world.T_world_tcp()[:3, 3].copy()
-        if parsed is None:  # nothing moves on a command that was not understood
-            msg = rec["parse"]["refusal"]["message"]
-            return _refuse(rec, spec, "not_understood", msg, data)
         t0 = time.perf_counter()
         try:
             p = perception.locate(obs, parsed)
@@ -287,6 +281,19 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
                 "gripper_closures": len(backend.closures),
             }
         world.close()
+
+
+def _not_understood(rec: dict, spec, cfg: EpisodeConfig, err) -> None:
+    """A command that was not understood: no scene is built, no camera moves, nothing moves."""
+    if cfg.auto_expect:  # an ad-hoc command: refusing it is the right outcome
+        rec.update(expected_object=None, expected_failure="not_understood")
+        rec["expected_reason"] = str(err)
+    rec["command_type"] = spec.command_type or infer_command_type(
+        spec.command, rec["expected_object"], rec["expected_failure"]
+    )
+    rec["scene"] = {"base": spec.scene_base, "seed": spec.seed}
+    rec["motion"] = {"trace_samples": 0, "tcp_travel_m": 0.0, "gripper_closures": 0}
+    return _refuse(rec, spec, "not_understood", str(err), None)
 
 
 def _refuse(rec: dict, spec, failure: str, message: str, data) -> dict | None:

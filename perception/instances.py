@@ -14,6 +14,7 @@ import numpy as np
 from perception.centroid import Plane, fused_centroid, view_centroid
 from perception.consistency import consistent_masks
 from perception.geometry.base import project_to_pixels
+from perception.nearest import nearest_distances
 from perception.result import Instance
 
 
@@ -76,11 +77,8 @@ class _Proposal:
 
 def _touching(a: np.ndarray, b: np.ndarray, touch_m: float) -> float:
     """Fraction of the points of the smaller cloud within touch_m of the other cloud."""
-    from scipy.spatial import cKDTree
-
     small, big = (a, b) if len(a) <= len(b) else (b, a)
-    d, _ = cKDTree(big).query(small, k=1, distance_upper_bound=touch_m)
-    return float(np.mean(np.isfinite(d)))
+    return float(np.mean(nearest_distances(small, big) <= touch_m))
 
 
 def sees(

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from perception.nearest import nearest_distances
 from perception.result import Instance
 
 SAME_INSTANCE_M = 0.03  # two phrases' instances closer than this are one object [m]
@@ -198,7 +199,6 @@ def split_by_depth(
 def _split_crop(m: np.ndarray, points: np.ndarray, gap_m: float, min_pixels: int):
     """split_by_depth on a cropped valid blob ``m``: its pieces, or None when it is one."""
     import cv2
-    from scipy.spatial import cKDTree
 
     H, W = m.shape
     steps = ((0, 1), (1, 0), (1, 1), (1, -1))
@@ -229,7 +229,7 @@ def _split_crop(m: np.ndarray, points: np.ndarray, gap_m: float, min_pixels: int
     dist = np.full((len(big), len(pts)), np.inf)
     for i, k in enumerate(big):
         own = points[lab == k]
-        dist[i] = cKDTree(own[:: max(1, len(own) // 300)]).query(pts, k=1)[0]
+        dist[i] = nearest_distances(pts, own[:: max(1, len(own) // 300)])
     owner = np.full((H, W), -1)
     owner[ys, xs] = np.argmin(dist, axis=0)
     # pieces that meet anywhere across a pixel edge that is not a depth gap are one surface

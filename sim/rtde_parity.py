@@ -286,7 +286,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from manipulation.backends.base import BackendError
-    from perception.command import CommandError
+    from perception.language.parse import NotUnderstood
     from sim.emulator.process import EmulatorProcessError
     from sim.episodes.perception_modes import PerceptionModeError
     from sim.scene import SceneError
@@ -299,7 +299,7 @@ def run(args) -> int:
         cfg = ParityConfig(host=args.host, perception=args.perception, geometry=args.geometry,
                            checkpoints=args.checkpoints, hold_s=args.hold_s)  # fmt: skip
         res = run_parity(args.command, args.scene, args.seed, cfg)
-    except (CommandError, PerceptionModeError, SceneError, ValueError) as e:
+    except (NotUnderstood, PerceptionModeError, SceneError, ValueError) as e:
         print(f"rtde-parity: {e}", file=sys.stderr)
         return 2
     except (EmulatorProcessError, BackendError) as e:

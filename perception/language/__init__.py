@@ -53,5 +53,6 @@ def describe(substitutions) -> list[str]:
     out = []
     for s in substitutions:
         d = s._asdict() if hasattr(s, "_asdict") else dict(s)
-        out.append(f"read {d['word']!r} as {d['concept']!r} (WordNet: via {d['via']!r})")
+        via = str(d["via"]).removeprefix("wordnet:")
+        out.append(f"read {d['word']!r} as {d['concept']!r} (WordNet: via {via!r})")
     return out

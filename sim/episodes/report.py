@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import textwrap
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,25 @@ def _text(ax, rec):
     ]
     wrapped = [w for line in lines for w in (textwrap.wrap(line, 80) or [""])]
     ax.text(0.0, 1.0, "\n".join(wrapped), va="top", ha="left", fontsize=7, family="monospace")
+
+
+def preload() -> threading.Thread:
+    """Import matplotlib and load its fonts in a background thread, so that a fresh process
+    that will write a report overlaps that cost with the episode (whose rendering, physics
+    and torch work run outside the GIL). Returns the started thread."""
+
+    def work() -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(1, 1), dpi=20)
+        FigureCanvasAgg(fig)
+        fig.text(0.5, 0.5, "x", fontsize=8)
+        fig.canvas.draw()  # the font cache and the text engine
+
+    t = threading.Thread(target=work, name="report-preload", daemon=True)
+    t.start()
+    return t
 
 
 def write_report(path: str | Path, rec: dict, data: dict) -> Path:

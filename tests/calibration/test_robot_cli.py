@@ -351,3 +351,19 @@ def test_opencv_cameras_are_posed_by_their_calibration(scene, monkeypatch, capsy
         np.testing.assert_allclose(a.T_world_cam, b.T_world_cam)
         np.testing.assert_allclose(a.K, b.K)
         assert np.mean(np.abs(a.rgb.astype(int) - b.rgb.astype(int))) < 1.0  # PNG round trip
+
+
+@pytest.mark.parametrize("command", ["don't pick up the mug", "pick up the red violin", "rm -rf /"])
+def test_a_command_not_understood_connects_to_nothing_and_moves_nothing(
+    scene, monkeypatch, capsys, tmp_path, command
+):
+    root, _, _ = scene
+    monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
+    monkeypatch.setattr(robot_cli, "_connect", _no_robot)  # a scan would connect first
+    monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr("builtins.input", lambda prompt: pytest.fail("nothing to confirm"))
+    (tmp_path / "poses.json").write_text(json.dumps([[0.0] * 6]))
+    args = _args(root, "--command", command, "--scan", str(tmp_path / "poses.json"), "--execute")
+    assert robot_cli.run(args) == robot_cli.EXIT_NOTHING
+    out = capsys.readouterr().out
+    assert "NOT UNDERSTOOD" in out and "nothing moved" in out

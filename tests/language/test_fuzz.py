@@ -53,7 +53,9 @@ def absurd_commands(seed: int = 0, n: int = N) -> list[str]:
         elif kind == 1:  # 10 kB
             out.append("pick up the mug " * int(rng.integers(640, 700)))
         elif kind == 2:  # digits
-            out.append(" ".join(str(int(d)) for d in rng.integers(0, 10**6, int(rng.integers(1, 5)))))
+            out.append(
+                " ".join(str(int(d)) for d in rng.integers(0, 10**6, int(rng.integers(1, 5))))
+            )
         elif kind == 3:  # shell text, alone or around a command
             s = str(rng.choice(SHELL))
             out.append(s if rng.random() < 0.5 else f"pick up the mug {s}")

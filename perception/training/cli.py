@@ -215,6 +215,12 @@ def run_ship(cfg) -> None:
     the loaders cast back to float32) to ``cfg.ship``."""
     import torch
 
+    from perception.backbones.sim_backbone import TEXT_TABLE
+    from perception.backbones.text import (
+        MiniLMTextEncoder,
+        canonical_phrases,
+        write_feature_table,
+    )
     from perception.training.vocab import load_vocabulary
 
     if cfg.ship is None or not _rank0():
@@ -224,6 +230,9 @@ def run_ship(cfg) -> None:
     bb.update(_backbone_presence((cfg.base or cfg.out) / "pretrain" / "metrics.json"))
     bb["vocabulary"] = load_vocabulary().trained_words()  # the pretrain stage's vocabulary
     torch.save(bb, cfg.ship / BACKBONE_FILE)
+    # the canonical phrases' MiniLM features: a fresh Localizer then never loads MiniLM
+    phrases = canonical_phrases(bb["vocabulary"])
+    write_feature_table(MiniLMTextEncoder(), phrases, cfg.ship / TEXT_TABLE)
     blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
     blob["state_dict"] = {
         k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()

@@ -1,7 +1,7 @@
 """Bench summaries: summary.json statistics, summary.md tables and the plots.
 
 Statistics of a set of episode records (``stats``): episodes, success_rate, grounding_accuracy
-(chosen_object == expected_object, null == null), median / p90 localization error over the
+(chosen_object == expected_object; for an expected refusal, no target found), median / p90 localization error over the
 records that have one, median grasp error (3D and horizontal), median perception / episode wall
 time, failure counts and per-stage timing medians.
 """
@@ -26,6 +26,14 @@ def _med(values, q: float = 50.0):
     return float(np.percentile(v, q)) if v else None
 
 
+def _grounded(r: dict) -> bool:
+    """The right object, or rightly none: an expected refusal (absent, ambiguous, not
+    understood) is grounded when perception found no target, whatever its best guess was."""
+    if r.get("expected_object") is None:
+        return not r.get("target_found")
+    return r.get("chosen_object") == r.get("expected_object")
+
+
 def stats(records: list[dict]) -> dict:
     n = len(records)
     t = [r.get("timings_s", {}) for r in records]
@@ -36,9 +44,7 @@ def stats(records: list[dict]) -> dict:
     return {
         "episodes": n,
         "success_rate": (sum(bool(r.get("success")) for r in records) / n) if n else None,
-        "grounding_accuracy": (
-            sum(r.get("chosen_object") == r.get("expected_object") for r in records) / n
-        )
+        "grounding_accuracy": (sum(_grounded(r) for r in records) / n)
         if n
         else None,
         "median_localization_error_m": _med(r.get("localization_error_m") for r in records),

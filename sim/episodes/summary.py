@@ -1,9 +1,9 @@
 """Bench summaries: summary.json statistics, summary.md tables and the plots.
 
 Statistics of a set of episode records (``stats``): episodes, success_rate, grounding_accuracy
-(chosen_object == expected_object; for an expected refusal, no target found), median / p90 localization error over the
-records that have one, median grasp error (3D and horizontal), median perception / episode wall
-time, failure counts and per-stage timing medians.
+(chosen_object == expected_object; for an expected refusal, no target found), median / p90
+localization error over the records that have one, median grasp error (3D and horizontal),
+median perception / episode wall time, failure counts and per-stage timing medians.
 """
 
 from __future__ import annotations

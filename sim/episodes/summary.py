@@ -44,9 +44,7 @@ def stats(records: list[dict]) -> dict:
     return {
         "episodes": n,
         "success_rate": (sum(bool(r.get("success")) for r in records) / n) if n else None,
-        "grounding_accuracy": (sum(_grounded(r) for r in records) / n)
-        if n
-        else None,
+        "grounding_accuracy": (sum(_grounded(r) for r in records) / n) if n else None,
         "median_localization_error_m": _med(r.get("localization_error_m") for r in records),
         "p90_localization_error_m": _med((r.get("localization_error_m") for r in records), 90),
         "median_localization_error_view_m": _med(

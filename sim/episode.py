@@ -79,8 +79,7 @@ def run(args) -> int:
     except (EpisodeSpecError, SceneError, PerceptionModeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    # a fresh process: matplotlib loads in the background while the episode runs
-    cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto, preload_report=True)
+    cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto)
     rec = run_episode(spec, mode, cfg, args.out)
     _print(rec, args.out)
     if rec.get("failure") == "not_understood" and auto:  # an ad-hoc command it cannot act on

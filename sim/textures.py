@@ -1,14 +1,59 @@
-"""Procedural textures, generated deterministically and cached per process."""
+"""Procedural textures, generated deterministically, cached per process and on disk.
+
+Generating the table texture takes 0.4 s (a wide blur and 10,000 anti-aliased discs), paid by
+every fresh process before its first render. The PNG bytes are therefore also kept in a cache
+folder (``$TRIANGULANG_CACHE``, else ``$XDG_CACHE_HOME/triangulang``, else
+``~/.cache/triangulang``), keyed by the texture's parameters and the OpenCV and numpy versions
+that make it, so that a cached file is byte for byte what generation would give. A missing,
+unreadable or unwritable cache only costs the generation.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import os
+import tempfile
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
+
+_TEXTURE_VERSION = 1  # bump when speckle's recipe changes
+
+
+def cache_dir() -> Path:
+    """Where generated textures are kept between processes."""
+    if os.environ.get("TRIANGULANG_CACHE"):
+        return Path(os.environ["TRIANGULANG_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "triangulang"
 
 
 @lru_cache(maxsize=4)
 def speckle_png(
+    seed: int = 0, size: int = 1024, tint: tuple[float, float, float] = (0.55, 0.42, 0.30)
+) -> bytes:
+    """The table texture's PNG bytes (``make_speckle_png``), from the disk cache when there."""
+    import cv2
+
+    key = repr((_TEXTURE_VERSION, seed, size, tuple(tint), cv2.__version__, np.__version__))
+    path = cache_dir() / f"speckle-{hashlib.sha256(key.encode()).hexdigest()[:20]}.png"
+    try:
+        return path.read_bytes()
+    except OSError:
+        pass
+    png = make_speckle_png(seed, size, tint)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, delete=False) as f:
+            f.write(png)
+        os.replace(f.name, path)  # atomic: a reader never sees half a file
+    except OSError:
+        pass
+    return png
+
+
+def make_speckle_png(
     seed: int = 0, size: int = 1024, tint: tuple[float, float, float] = (0.55, 0.42, 0.30)
 ) -> bytes:
     """PNG bytes of the table texture: 1 m x 1 m when mapped with texuniform and texrepeat 1 1.

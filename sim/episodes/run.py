@@ -43,9 +43,7 @@ class EpisodeConfig:
     """rig: fixed | wrist; hold_s: ground-truth hold check after the lift [s]; min_rise_m: lift
     needed [m]; chosen_margin_m: AABB growth for chosen_object [m]; max_target_height_m: a
     target centre above this is refused [m]; auto_expect: take the expected object from the
-    ground-truth grounding of the command (ad-hoc commands); report: write report.png;
-    preload_report: load matplotlib in a background thread once the command is understood (a
-    fresh process: its import then overlaps the episode)."""
+    ground-truth grounding of the command (ad-hoc commands); report: write report.png."""
 
     rig: str = "fixed"
     hold_s: float = 1.0
@@ -54,7 +52,6 @@ class EpisodeConfig:
     max_target_height_m: float = 0.35
     auto_expect: bool = False
     report: bool = True
-    preload_report: bool = False
 
     def __post_init__(self) -> None:
         from sim.episodes.rig import RIGS
@@ -206,10 +203,6 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         timings["parse"] = time.perf_counter() - t0
         return _not_understood(rec, spec, cfg, e)
     timings["parse"] = time.perf_counter() - t0
-    if cfg.preload_report and cfg.report:
-        from sim.episodes.report import preload
-
-        preload()
     world = World(spec.scene_config(), seed=spec.seed)
     backend = tcp0 = None
     try:

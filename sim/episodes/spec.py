@@ -1,6 +1,7 @@
 """Episode files: YAML schema, validation and loading.
 
-Schema (``episodes: [...]``, one mapping per episode)::
+Schema (``episodes: [...]``, one mapping per episode; an optional top-level ``scenes:`` mapping
+holds scenes that episodes share through YAML anchors, e.g. ``scene: *cup_plate``)::
 
     - id: two-mugs-left                 # unique, [A-Za-z0-9_.-]+
       scene:                            # optional; default: the default scene as is

@@ -22,7 +22,7 @@ import yaml
 from matplotlib.colors import XKCD_COLORS, to_rgb
 
 from perception.language import Lexicon, WordNet
-from perception.training.vocab import load_vocabulary
+from perception.language.vocabulary import load_vocabulary
 
 # linear sRGB -> CIE XYZ (the sRGB primaries, D65) and the D65 white point
 _M_XYZ = np.array(

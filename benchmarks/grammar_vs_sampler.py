@@ -21,9 +21,9 @@ from perception.language import build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
 from perception.language.parse import NotUnderstood
+from perception.language.vocabulary import load_vocabulary
 from perception.localizer import DEFAULT_BACKBONE_CKPT
 from perception.training.queries import KINDS, SceneObjects, sample_query
-from perception.training.vocab import load_vocabulary
 
 
 def _scene(rng, vocab) -> SceneObjects:

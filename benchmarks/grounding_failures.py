@@ -21,11 +21,11 @@ import numpy as np
 import torch
 
 from perception.backbones.sim_backbone import SimBackbone
+from perception.language.vocabulary import load_vocabulary
 from perception.training.data import ShardStore
 from perception.training.eval import score_query, summarize
 from perception.training.eval_query import RIG_VIEWS, Evaluator, SceneContext, Variant
 from perception.training.queries import KINDS, sample_query
-from perception.training.vocab import load_vocabulary
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ import torch
 
 from perception.backbones.text import MiniLMTextEncoder
 from perception.language import Lexicon, WordNet
-from perception.training.vocab import load_vocabulary
+from perception.language.vocabulary import load_vocabulary
 
 
 def main() -> None:

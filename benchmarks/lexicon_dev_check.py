@@ -13,7 +13,7 @@ is); wrong = another concept. The held-out words of the validation split are not
 from __future__ import annotations
 
 from perception.language import Lexicon, WordNet
-from perception.training.vocab import load_vocabulary
+from perception.language.vocabulary import load_vocabulary
 
 
 def main() -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from manipulation.gripper import DEFAULT_GRIPPER
 from manipulation.ik import ik, select_nearest
-from manipulation.kinematics import JOINT_LIMITS_RAD, fk, jacobian
+from manipulation.kinematics import JOINT_LIMITS_RAD, fk, home_q_rad, jacobian
 from manipulation.transforms import rotation_angle_rad
 
 TABLE_GEOM = "table"
@@ -28,14 +28,6 @@ def robot_xml_paths() -> tuple[Path, Path]:
 
     root = Path(scenes.__file__).resolve().parent / "robots"
     return root / "ur10e" / "ur10e.xml", root / "gripper" / "gripper.xml"
-
-
-def home_q_rad() -> np.ndarray:
-    """The arm file's ``home`` keyframe (6,) [rad]."""
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_path(str(robot_xml_paths()[0]))
-    return np.array(model.key("home").qpos[:6], dtype=float)
 
 
 def load_arm_model(with_gripper: bool = True, with_table: bool = True):

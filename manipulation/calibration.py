@@ -16,7 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from manipulation.charuco import CalibrationError, CharucoBoardSpec
+from manipulation.charuco import (
+    BoardNotFoundError,
+    CalibrationError,
+    CharucoBoardSpec,
+    detect_board,
+    estimate_board_pose,
+)
 from manipulation.hand_eye import (
     METHODS,
     MODES,
@@ -239,7 +245,6 @@ def calibrate_from_images(
     images[i] was taken at robot pose T_base_flange[i]. An image without the board raises
     BoardNotFoundError unless skip_undetected (then it is dropped and listed in meta).
     """
-    from manipulation.charuco import BoardNotFoundError, detect_board, estimate_board_pose
 
     if len(images) != len(T_base_flange):
         raise CalibrationError(f"{len(images)} images but {len(T_base_flange)} robot poses")

@@ -98,7 +98,7 @@ def object_extent_from_points(points_m: np.ndarray) -> tuple[np.ndarray, float, 
     return u, length, width, float(P[:, 2].max())
 
 
-def _wrap_pi(a: float) -> float:
+def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -204,14 +204,14 @@ def plan_top_down_grasp(
         # round object any yaw works), the side direction nearest the wrist.
         yaw = math.atan2(u[0], -u[1])
         if yaw_cur is not None:
-            yaw = _wrap_pi(yaw + math.pi / 2 * round(_wrap_pi(yaw_cur - yaw) / (math.pi / 2)))
+            yaw = wrap_pi(yaw + math.pi / 2 * round(wrap_pi(yaw_cur - yaw) / (math.pi / 2)))
     elif symmetric:
-        yaw = _wrap_pi(yaw_cur) if yaw_cur is not None else 0.0
+        yaw = wrap_pi(yaw_cur) if yaw_cur is not None else 0.0
     else:
         yaw = math.atan2(u[0], -u[1])  # direction of v = (-u_y, u_x)
     if yaw_cur is not None:  # of yaw and yaw + pi take the one nearer the current wrist
-        if abs(_wrap_pi(yaw + math.pi - yaw_cur)) < abs(_wrap_pi(yaw - yaw_cur)):
-            yaw = _wrap_pi(yaw + math.pi)
+        if abs(wrap_pi(yaw + math.pi - yaw_cur)) < abs(wrap_pi(yaw - yaw_cur)):
+            yaw = wrap_pi(yaw + math.pi)
 
     p_grasp = np.array([c[0], c[1], z_tcp])
     T_grasp = top_down_tcp(p_grasp, yaw)

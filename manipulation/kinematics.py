@@ -38,6 +38,10 @@ JOINT_MAX_SPEED_RAD_S = np.deg2rad([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])
 
 # Reach of the wrist centre from the shoulder axis: |a2| + |a3| (the elbow fully stretched).
 REACH_M = abs(A2) + abs(A3)
+# The home pose [rad]: the arm model's ``home`` keyframe (scenes/robots/ur10e/ur10e.xml; a test
+# checks they agree), where the sim, the emulator and a real-robot dry run start. Read-only.
+HOME_Q_RAD = np.array([2.7858, -1.9337, 2.0687, -1.7058, -1.5708, 1.2150])
+HOME_Q_RAD.setflags(write=False)
 
 
 class KinematicsError(ValueError):
@@ -128,3 +132,8 @@ def _check_tcp(T_flange_tcp: np.ndarray) -> np.ndarray:
     if T.shape != (4, 4):
         raise KinematicsError(f"T_flange_tcp must have shape (4, 4), got {T.shape}")
     return T
+
+
+def home_q_rad() -> np.ndarray:
+    """A writable copy of HOME_Q_RAD (6,) [rad]."""
+    return HOME_Q_RAD.copy()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipulation.clearance import finger_clearance_m
-from manipulation.grasp import GraspConfig, GraspError, GraspPlan, _wrap_pi, top_down_tcp
+from manipulation.grasp import GraspConfig, GraspError, GraspPlan, top_down_tcp, wrap_pi
 from manipulation.gripper import DEFAULT_GRIPPER, GripperSpec
 from manipulation.ik import ik_nearest
 from manipulation.kinematics import JOINT_LIMITS_RAD, fk
@@ -146,11 +146,11 @@ def plan_rim_grasp(
     best: tuple[float, GraspPlan] | None = None
     for k in range(rim.n_candidates):
         phi = phi0 + rim.candidate_step_rad * ((k + 1) // 2) * (1 if k % 2 else -1) * (k > 0)
-        yaw = _wrap_pi(phi)  # TCP y (closing) radial
-        if yaw_cur is not None and abs(_wrap_pi(yaw + math.pi - yaw_cur)) < abs(
-            _wrap_pi(yaw - yaw_cur)
+        yaw = wrap_pi(phi)  # TCP y (closing) radial
+        if yaw_cur is not None and abs(wrap_pi(yaw + math.pi - yaw_cur)) < abs(
+            wrap_pi(yaw - yaw_cur)
         ):
-            yaw = _wrap_pi(yaw + math.pi)
+            yaw = wrap_pi(yaw + math.pi)
         p = np.array([c[0] + r_tcp * math.cos(phi), c[1] + r_tcp * math.sin(phi), z_tcp])
         T_grasp = top_down_tcp(p, yaw)
         T_pre = top_down_tcp(p + [0, 0, config.pregrasp_height_m], yaw)

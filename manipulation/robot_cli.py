@@ -77,7 +77,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _parse_q(text: str) -> np.ndarray:
     if text == "home":
-        from manipulation.bench import home_q_rad  # the arm file's `home` keyframe
+        from manipulation.kinematics import home_q_rad  # the arm file's `home` keyframe
 
         return home_q_rad()
     try:

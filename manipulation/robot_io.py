@@ -12,6 +12,7 @@ import numpy as np
 
 from manipulation.calibration import HandEyeCalibration
 from manipulation.kinematics import fk_flange
+from perception.cameras import CameraIntrinsics, OpenCVCamera, capture_from_cameras
 from perception.capture import Capture, View
 
 
@@ -105,8 +106,6 @@ def to_base_frame(
 
 
 def split_source(item: str) -> tuple[str, int | str]:
-    from perception.cameras import OpenCVCamera
-
     name, sep, source = item.partition("=")
     if not sep or not name or not source:
         raise PipelineError(f"camera {item!r}: expected NAME=SOURCE (device index or URL)")
@@ -114,8 +113,6 @@ def split_source(item: str) -> tuple[str, int | str]:
 
 
 def _opencv_camera(item: str, cals: dict[str, HandEyeCalibration]):
-    from perception.cameras import CameraIntrinsics
-
     name, source = split_source(item)
     cal = cals.get(name)
     if cal is None or cal.K is None:
@@ -125,7 +122,6 @@ def _opencv_camera(item: str, cals: dict[str, HandEyeCalibration]):
 
 def live_camera(name: str, source: int | str, intrinsics):
     """An OpenCVCamera; devices and streams drop frames (warm-up, stale buffers), files don't."""
-    from perception.cameras import OpenCVCamera
 
     live = isinstance(source, int) or "://" in source
     n = (5, 2) if live else (0, 0)
@@ -133,8 +129,6 @@ def live_camera(name: str, source: int | str, intrinsics):
 
 
 def capture_from_cameras_arg(items: list[str], cals: dict[str, HandEyeCalibration]) -> Capture:
-    from perception.cameras import capture_from_cameras
-
     cams = [_opencv_camera(i, cals) for i in items]
     poses = {c.name: cals[c.name].T_base_cam for c in cams if cals[c.name].mode == "eye_to_hand"}
     for c in cams:

@@ -14,14 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
+from perception.backbones import build_backbone
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
 from perception.decision import decide
+from perception.geometry import build_provider
 from perception.instances import InstanceConfig, build_instances
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
 from perception.language.parse import CommandParse, NotUnderstood, ObjectPhrase
+from perception.modeling.build import load_decoder
+from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pixel_inputs
+from perception.modeling.world_pe import token_positions
+from perception.presence import INSTANCE_CONSENSUS, PresenceCalibration, presence_value
 from perception.proposals import Proposal, merge_proposals, split_components, split_queries
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
@@ -34,7 +40,6 @@ DEFAULT_DECODER_CKPT = CHECKPOINT_DIR / "gasa_decoder.pt"
 # selection, no decoder: on held-out scenes it measured better than the trained GASA decoder
 # (perception/checkpoints/eval_*.md, issue-6 benchmark). decoder="gasa" runs the paper's model.
 DEFAULT_DECODER = "none"
-INSTANCE_CONSENSUS = "instance_consensus"  # a presence rule read off the 3D instances
 
 
 @dataclass(frozen=True)
@@ -130,10 +135,6 @@ class Localizer:
 
     @classmethod
     def from_config(cls, config: LocalizerConfig = LocalizerConfig()) -> Localizer:
-        from perception.backbones import build_backbone
-        from perception.geometry import build_provider
-        from perception.modeling.build import load_decoder
-
         bb_ckpt = config.backbone_checkpoint
         if bb_ckpt is None and config.backbone == "sim" and DEFAULT_BACKBONE_CKPT.exists():
             bb_ckpt = str(DEFAULT_BACKBONE_CKPT)
@@ -171,8 +172,6 @@ class Localizer:
         plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
         state = _CaptureState(key, geo, feats, plane, np.nan_to_num(geo.points_world, nan=0.0))
         if self.decoder is not None:
-            from perception.modeling.world_pe import token_positions
-
             depth = torch.from_numpy(np.nan_to_num(geo.depth_m, nan=0.0)).float()[None]
             K = torch.from_numpy(geo.K).float()[None]
             T = torch.from_numpy(geo.T_world_cam).float()[None]
@@ -262,35 +261,40 @@ class Localizer:
         return Proposal(inst, presence, probs, model_probs)
 
     def _presence(self, presence_logit, scores, backbone_out) -> float:
-        """Object-present probability by the decoder's calibrated rule (training/calibrate.py),
-        default: mean over views of the presence head."""
-        rule = getattr(self.decoder, "presence_rule", None)
-        if rule is None:
+        """Object-present probability by the decoder's calibrated rule, default: mean over
+        views of the presence head."""
+        cal = self.calibration
+        if cal is None:
             return float(presence_logit.sigmoid().mean())
-        from perception.training.calibrate import presence_value
-
         bb_presence = backbone_out.presence_logit
         bb_mask = backbone_out.mask_logits
-        return presence_value(rule, presence_logit, scores, bb_presence, bb_mask)
+        return presence_value(cal.rule, presence_logit, scores, bb_presence, bb_mask)
 
     def _backbone_presence(self, out, instances: list[Instance]) -> float:
         """Without a decoder: the backbone's calibrated rule (shipped in its checkpoint), else
         its presence head (max over views). ``instance_consensus`` reads the best instance's
         multi-view consensus score: an object is there when most views see it."""
-        rule = getattr(self.backbone, "presence_rule", None)
-        if rule is None:
+        cal = self.calibration
+        if cal is None:
             return float(out.presence_logit.float().amax().sigmoid())
-        if rule == INSTANCE_CONSENSUS:
+        if cal.rule == INSTANCE_CONSENSUS:
             return float(instances[0].score) if instances else 0.0
-        from perception.training.calibrate import presence_value
+        return presence_value(
+            cal.rule, out.presence_logit, None, out.presence_logit, out.mask_logits
+        )
 
-        return presence_value(rule, out.presence_logit, None, out.presence_logit, out.mask_logits)
+    @property
+    def calibration(self) -> PresenceCalibration | None:
+        """The presence calibration that applies: the decoder's, else the backbone's (each read
+        from its checkpoint; None when uncalibrated)."""
+        part = self.decoder if self.decoder is not None else self.backbone
+        return part.presence
 
     @property
     def presence_threshold(self) -> float:
         if self.config.presence_threshold is not None:
             return self.config.presence_threshold
-        return float(getattr(self._presence_owner, "presence_threshold", 0.5))
+        return 0.5 if self.calibration is None else self.calibration.threshold
 
     def presence_threshold_for(self, capture: Capture) -> float:
         """The threshold for this capture: the config's, else the one calibrated for its rig
@@ -298,40 +302,19 @@ class Localizer:
         less confidently than a fixed rig), else the calibrated default."""
         if self.config.presence_threshold is not None:
             return self.config.presence_threshold
-        by_rig = getattr(self._presence_owner, "presence_thresholds", None) or {}
-        rig = capture.meta.get("rig")
-        return float(by_rig[rig]) if rig in by_rig else self.presence_threshold
-
-    @property
-    def _presence_owner(self):
-        """The part whose calibrated presence rule applies: the decoder, else the backbone."""
-        return self.decoder if self.decoder is not None else self.backbone
+        cal = self.calibration
+        return 0.5 if cal is None else cal.threshold_for(capture.meta.get("rig"))
 
     def _pixel_inputs(self, state: _CaptureState, out):
-        """The decoder's pixel embeddings: the backbone's, plus (when the decoder was trained
-        with them, per its pix_dim) the backbone mask prior and the positional channels."""
-        from perception.training.decoder_task import pixel_inputs
-        from perception.training.pixel_features import pixel_channels
-
+        """The decoder's pixel embeddings (perception.modeling.pixel_inputs): the backbone's,
+        plus (when the decoder was trained with them, per its pix_dim) the backbone mask prior
+        and the positional channels at the embedding cells' centres."""
         pix = out.pixel_embed
-        extra = self.decoder.cfg.pix_dim - pix.shape[1]
-        modes = {0: 0, pixel_channels(): 1, pixel_channels() + 1: 2}
-        if extra not in modes:
-            n = pixel_channels()
-            raise ValueError(
-                f"decoder pix_dim {self.decoder.cfg.pix_dim} does not fit the backbone's "
-                f"{pix.shape[1]} pixel channels (+0, +{n} or +{n + 1})"
-            )
-        if not modes[extra]:
+        mode = pixel_input_mode(self.decoder.cfg.pix_dim, pix.shape[1])
+        if not mode:
             return pix
-        # points at the centres of the embedding cells (stride s, offset s // 2), as the
-        # training cache samples them
-        s = state.pixel_points.shape[1] // pix.shape[-2]
-        pts = state.pixel_points[:, s // 2 :: s, s // 2 :: s].float()
-        ok = state.pixel_valid[:, s // 2 :: s, s // 2 :: s]
-        if pts.shape[1:3] != pix.shape[-2:]:
-            raise ValueError(f"pixel points {tuple(pts.shape)} vs embeddings {tuple(pix.shape)}")
-        return pixel_inputs(pix, pts, ok, modes[extra], out.mask_logits)
+        pts, ok = cell_centres(state.pixel_points, state.pixel_valid, tuple(pix.shape[-2:]))
+        return pixel_inputs(pix, pts, ok, mode, out.mask_logits)
 
     # ---- public -------------------------------------------------------------------------
 
@@ -411,7 +394,7 @@ class Localizer:
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])
         t0 = time.perf_counter()
-        rule = getattr(self._presence_owner, "presence_rule", None) or "presence head"
+        rule = "presence head" if self.calibration is None else self.calibration.rule
         decision = decide(
             parsed, targets, ref_lists, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,

@@ -10,9 +10,11 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
+from sim import robot_model
 from sim.cameras import add_camera
 from sim.objects import Vocabulary, add_object_body, load_vocabulary
 from sim.scene import SceneConfig
+from sim.textures import speckle_png
 
 
 class BuiltArena(NamedTuple):
@@ -26,8 +28,6 @@ class BuiltArena(NamedTuple):
 def _table_material(a, t):
     """The grey speckle texture of sim.textures, tinted with the table colour, 1 m per tile."""
     from dm_control import mjcf
-
-    from sim.textures import speckle_png
 
     png = speckle_png(tint=tuple(float(c) for c in t.rgb))
     tex = a.asset.add("texture", name="table_speckle", type="2d", file=mjcf.Asset(png, ".png"))
@@ -43,8 +43,6 @@ def build_arena(cfg: SceneConfig, vocab: Vocabulary) -> BuiltArena:
     a = mjcf.RootElement(model=cfg.name)
     a.compiler.angle = "radian"
     if cfg.robot:  # the robot model's solver settings (elliptic cones for grasping)
-        from sim import robot_model
-
         robot_model.set_sim_options(a)
     else:
         a.option.integrator = "implicitfast"
@@ -119,8 +117,6 @@ def build_arena(cfg: SceneConfig, vocab: Vocabulary) -> BuiltArena:
         )
     arm = base = None
     if cfg.robot:
-        from sim import robot_model
-
         arm = robot_model.build_arm(with_gripper=True)
         a.attach(arm)
         base = arm.worldbody.body[0]

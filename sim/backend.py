@@ -36,6 +36,7 @@ from manipulation.safety import (
     check_speeds,
     check_trajectory,
 )
+from sim import robot_model as rm
 
 
 class TableContactError(BackendError):
@@ -106,8 +107,6 @@ class SimBackend(RobotBackend):
         config: SimBackendConfig | None = None,
     ) -> None:
         import mujoco
-
-        from sim import robot_model as rm
 
         if not getattr(world, "has_robot", False):
             raise BackendError("SimBackend needs a World whose scene has the robot (robot: true)")

@@ -24,7 +24,7 @@ _WORKER: dict = {}
 
 def add_arguments(parser) -> None:
     from sim.episodes.generate import HELD_OUT_SEED, TYPES
-    from sim.episodes.perception_modes import GEOMETRIES, MODES
+    from sim.episodes.modes import GEOMETRIES, MODES
     from sim.episodes.rig import RIGS
 
     src = parser.add_mutually_exclusive_group(required=True)
@@ -109,9 +109,9 @@ def _read_done(path: Path) -> list[dict]:
 
 
 def _append(f, rec: dict) -> None:
-    from sim.episodes.run import _json_default
+    from sim.jsonio import json_default
 
-    f.write(json.dumps(rec, default=_json_default) + "\n")  # one write per record
+    f.write(json.dumps(rec, default=json_default) + "\n")  # one write per record
     f.flush()
     os.fsync(f.fileno())
 

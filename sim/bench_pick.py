@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.ground_truth import obstacle_outlines
+from sim.jsonio import json_default
+
 DEFAULT_SCENE = "tabletop_random.yaml"
 
 
@@ -57,27 +60,6 @@ def _scene_path(scene: str | None) -> str:
     from importlib import resources
 
     return str(resources.files("scenes") / DEFAULT_SCENE)
-
-
-def obstacle_outlines(world, exclude: str) -> np.ndarray:
-    """Plan-view GT outlines (M, 2) [m] of every object but ``exclude``: circles for round
-    classes, the object-frame extent rectangle for the others (a mug's includes its handle)."""
-    from manipulation.clearance import outline_points_xy
-    from manipulation.pick import PickConfig
-
-    round_classes = set(PickConfig().round_classes) | set(PickConfig().rim_classes)
-    pts = [
-        outline_points_xy(
-            s.center_world[:2],
-            s.T_world_obj[:2, 0],
-            float(s.size_m[0]),
-            float(s.size_m[1]),
-            s.cls in round_classes,
-        )  # fmt: skip
-        for s in world.object_states()
-        if s.name != exclude
-    ]
-    return np.concatenate(pts) if pts else np.zeros((0, 2))
 
 
 def run_episode(
@@ -116,7 +98,7 @@ def run_episode(
         backend.connect()
         kw = {"class_hint": obj.cls}
         if obstacles:
-            kw["obstacles_xy_m"] = obstacle_outlines(world, obj.name)
+            kw["obstacles_xy_m"] = obstacle_outlines(world.object_states(), obj.name)
         if inputs == "extent":
             kw.update(
                 extent_m=tuple(float(v) for v in st.size_m),
@@ -277,16 +259,10 @@ def run(args) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         with open(args.out / "episodes.jsonl", "w") as f:
             for r in records:
-                f.write(json.dumps(r, default=_json_default) + "\n")
+                f.write(json.dumps(r, default=json_default) + "\n")
         (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
         print(f"wrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.json'}")
     return 0
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray | np.generic):
-        return x.tolist()
-    return str(x)
 
 
 def _print(s: dict, args) -> None:

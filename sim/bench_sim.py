@@ -87,7 +87,8 @@ def ball_projection_errors(world, views) -> list[float]:
 
 def probe_scene():
     """Six balls spread over the pickable area, no robot: nothing occludes them."""
-    from sim.scene import ObjectSpec, load_scene
+    from sim.scene import ObjectSpec
+    from sim.scene_yaml import load_scene
 
     cfg = load_scene()
     xy = [(0.45, 0.3), (0.45, -0.3), (0.65, 0.0), (0.85, 0.3), (0.85, -0.3), (0.62, 0.25)]

@@ -16,8 +16,12 @@ import numpy as np
 
 from manipulation.charuco import CharucoBoardSpec
 from manipulation.hand_eye import MODES
-from manipulation.transforms import invert_T, make_T, rot_x, rot_z
-from sim.cameras import CameraSpec
+from manipulation.transforms import invert_T, make_T, quat_to_matrix, rot_x, rot_z
+from sim import robot_model as rm
+from sim.arena import build_arena
+from sim.cameras import CameraSpec, RendererPool, T_world_cam_from_mj, mat_to_quat
+from sim.objects import load_vocabulary
+from sim.scene_yaml import load_scene
 
 FIXED_CAMERA = "calib_fixed"
 
@@ -83,8 +87,6 @@ def _T_geom_board(spec: CharucoBoardSpec) -> np.ndarray:
 
 
 def _mj_pose(T: np.ndarray) -> dict:
-    from sim.cameras import mat_to_quat
-
     return {"pos": T[:3, 3].tolist(), "quat": mat_to_quat(T[:3, :3]).tolist()}
 
 
@@ -95,11 +97,6 @@ class CalibScene:
         import cv2
         import mujoco
         from dm_control import mjcf
-
-        from sim.arena import build_arena
-        from sim.cameras import RendererPool, T_world_cam_from_mj
-        from sim.objects import load_vocabulary
-        from sim.scene import load_scene
 
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}; allowed: {MODES}")
@@ -166,7 +163,6 @@ class CalibScene:
             n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, built.cameras[n].full_identifier)
             for n in ("wrist", FIXED_CAMERA)
         }
-        from sim import robot_model as rm
 
         self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in rm.JOINT_NAMES])
         self._flange = m.site(rm.FLANGE_SITE).id
@@ -218,8 +214,6 @@ class CalibScene:
 
 
 def _site_R(site) -> np.ndarray:
-    from manipulation.transforms import quat_to_matrix
-
     if site.quat is not None:
         return quat_to_matrix(np.asarray(site.quat, float))
     if site.euler is not None or site.axisangle is not None or site.xyaxes is not None:

@@ -182,7 +182,7 @@ def generate(
     """Write (or complete) a dataset; returns the shard paths. See the module docstring."""
     from tqdm import tqdm
 
-    from sim.scene import load_scene
+    from sim.scene_yaml import load_scene
 
     if n_scenes < 1 or n_views < 1 or shard_size < 1 or workers < 1:
         raise ValueError("--scenes, --views, --shard-size and --workers must be >= 1")

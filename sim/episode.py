@@ -16,7 +16,7 @@ from perception.language import describe
 
 
 def add_arguments(parser) -> None:
-    from sim.episodes.perception_modes import GEOMETRIES, MODES
+    from sim.episodes.modes import GEOMETRIES, MODES
     from sim.episodes.rig import RIGS
 
     parser.add_argument("--command", default=None, help="natural-language command (default: demo)")

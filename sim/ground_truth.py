@@ -10,6 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from manipulation.clearance import outline_points_xy
+from manipulation.pick import PickConfig
 from sim.objects import geom_aabb_half_extents, geoms_aabb
 
 
@@ -82,3 +84,23 @@ def read_object_state(
         hi - lo,
         rest_center_z_m,
     )
+
+
+def obstacle_outlines(states, exclude: str) -> np.ndarray:
+    """Plan-view true outlines (M, 2) [m] of every object state but ``exclude``: circles for
+    round classes, the object-frame extent rectangle for the others (a mug's includes its
+    handle). What the oracle tells the grasp planner about the neighbours."""
+
+    round_classes = set(PickConfig().round_classes) | set(PickConfig().rim_classes)
+    pts = [
+        outline_points_xy(
+            s.center_world[:2],
+            s.T_world_obj[:2, 0],
+            float(s.size_m[0]),
+            float(s.size_m[1]),
+            s.cls in round_classes,
+        )  # fmt: skip
+        for s in states
+        if s.name != exclude
+    ]
+    return np.concatenate(pts) if pts else np.zeros((0, 2))

@@ -18,6 +18,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+import scenes
+from manipulation import kinematics
+
 if TYPE_CHECKING:  # heavy imports stay inside the functions that need them
     import mujoco
     from dm_control import mjcf
@@ -58,7 +61,7 @@ def _frozen(values) -> np.ndarray:
 
 # The `home` keyframe of ur10e.xml: TCP pointing straight down at about (0.5, 0, 0.4) m,
 # fingers closing along world y (computed with closed-form IK; see the arm README).
-HOME_Q_RAD = _frozen([2.7858, -1.9337, 2.0687, -1.7058, -1.5708, 1.2150])
+HOME_Q_RAD = kinematics.HOME_Q_RAD  # one home pose (manipulation.kinematics)
 
 # Published UR10e limits (also written into ur10e.xml as ranges / forceranges).
 JOINT_LIMIT_RAD = _frozen(
@@ -94,7 +97,6 @@ class RobotFiles(NamedTuple):
 
 def robot_files() -> RobotFiles:
     """Paths of ur10e.xml, gripper.xml and the viewing scene.xml (inside the package data)."""
-    import scenes
 
     root = Path(scenes.__file__).resolve().parent / "robots"
     return RobotFiles(

@@ -150,9 +150,9 @@ def _run(name, res, closures, lifted, held, contact, wall_s, warnings) -> Backen
 
 def run_sim(world, target, kw: dict, pick_config, cfg: ParityConfig) -> BackendRun:
     from manipulation.pick import pick
-    from sim.episodes.run import _probe_backend
+    from sim.episodes.run import probe_backend
 
-    backend = _probe_backend(world)
+    backend = probe_backend(world)
     backend.connect()
     t0 = time.perf_counter()
     res = pick(target, backend, **kw, config=pick_config)
@@ -215,7 +215,7 @@ def run_parity(command: str, scene: str | None = None, seed: int | None = None,
     from sim.episodes.grounding import chosen_object, ground, visible_objects
     from sim.episodes.perception_modes import ModeSpec, Observation, build_mode
     from sim.episodes.rig import capture_fixed
-    from sim.episodes.run import EpisodeConfig, _target_check
+    from sim.episodes.run import EpisodeConfig, target_check
     from sim.world import World
 
     scene = None if scene is None else str(Path(scene).resolve())
@@ -238,7 +238,7 @@ def run_parity(command: str, scene: str | None = None, seed: int | None = None,
 
         if p.status != "found":
             return refused(p.status, p.message)
-        bad = _target_check(target, world, EpisodeConfig(rig="fixed"))
+        bad = target_check(target, world, EpisodeConfig(rig="fixed"))
         if bad is not None:
             return refused(bad[0], bad[1])
         kw = _pick_kwargs(p)
@@ -264,7 +264,7 @@ def run_parity(command: str, scene: str | None = None, seed: int | None = None,
 
 # ----- CLI --------------------------------------------------------------------------------------
 def add_arguments(parser) -> None:
-    from sim.episodes.perception_modes import GEOMETRIES, MODES
+    from sim.episodes.modes import GEOMETRIES, MODES
     from sim.episodes.spec import DEMO_COMMAND
 
     parser.add_argument("--command", default=DEMO_COMMAND, help="natural-language command")

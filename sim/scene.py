@@ -1,4 +1,4 @@
-"""Scene configs: dataclasses, validation, object sampling, loading (parser: sim/scene_yaml.py).
+"""Scene configs: dataclasses, validation, object sampling (loading: sim/scene_yaml.py).
 
 Frames: world = robot base frame (x forward across the table, y left, z up, table top z = 0).
 A scene file holds ``name``, ``table``, ``lights``, ``render``, ``cameras``, ``objects`` (explicit)
@@ -251,31 +251,3 @@ def resolve_objects(cfg: SceneConfig, seed: int | None = None) -> SceneConfig:
 
 def default_scene_path() -> Path:
     return Path(str(resources.files("scenes") / "tabletop.yaml"))
-
-
-def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
-    """Build a validated SceneConfig from a parsed scene document (see sim/scene_yaml.py)."""
-    from sim.scene_yaml import scene_from_dict as parse
-
-    return parse(doc, source)
-
-
-def parse_objects(items, source: str, field_prefix: str = "objects") -> tuple[ObjectSpec, ...]:
-    """Parse and validate an object list, e.g. an episode's ``scene.objects``; errors name
-    ``source`` and ``field_prefix[i].field``."""
-    from sim.scene_yaml import parse_objects as parse
-
-    return parse(items, source, field_prefix)
-
-
-def load_scene(path: str | Path | None = None) -> SceneConfig:
-    """Load and validate a scene file (default: the packaged ``scenes/tabletop.yaml``).
-
-    A file may start from another one: ``base: tabletop.yaml`` (relative to the file) takes
-    every section of that file; the file's own ``table``, ``render`` and ``physics`` keys
-    override the base's key by key, other sections (``cameras``, ``objects``...) replace it.
-    """
-    from sim.scene_yaml import read_scene_doc
-
-    src = Path(path) if path is not None else default_scene_path()
-    return scene_from_dict(read_scene_doc(src), str(src))

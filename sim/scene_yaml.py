@@ -24,6 +24,7 @@ from sim.scene import (
     SceneConfig,
     SceneError,
     TableSpec,
+    default_scene_path,
     validate_objects,
 )
 
@@ -282,3 +283,14 @@ def read_scene_doc(src: Path, depth: int = 0) -> dict:
         else:
             merged[key] = value
     return merged
+
+
+def load_scene(path: str | Path | None = None) -> SceneConfig:
+    """Load and validate a scene file (default: the packaged ``scenes/tabletop.yaml``).
+
+    A file may start from another one: ``base: tabletop.yaml`` (relative to the file) takes
+    every section of that file; the file's own ``table``, ``render`` and ``physics`` keys
+    override the base's key by key, other sections (``cameras``, ``objects``...) replace it.
+    """
+    src = Path(path) if path is not None else default_scene_path()
+    return scene_from_dict(read_scene_doc(src), str(src))

@@ -15,8 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from perception.capture import Capture, View
+from sim import robot_model as rm
 from sim.arena import base_model
-from sim.cameras import RenderedView, RendererPool
+from sim.cameras import RenderedView, RendererPool, T_world_cam_from_mj
 from sim.ground_truth import ObjectState, read_object_state
 from sim.objects import (
     add_object_to_spec,
@@ -24,7 +25,8 @@ from sim.objects import (
     geoms_aabb,
     load_vocabulary,
 )
-from sim.scene import SceneConfig, load_scene, resolve_objects
+from sim.scene import SceneConfig, resolve_objects
+from sim.scene_yaml import load_scene
 
 SETTLE_S = 0.2  # objects are placed on the table exactly; this lets contacts come to rest
 
@@ -104,8 +106,6 @@ class World:
         is_robot = np.zeros(m.ngeom, bool)
         is_gripper = np.zeros(m.ngeom, bool)
         if self.has_robot:
-            from sim import robot_model as rm
-
             self._rm = rm
             base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, base_body)
             gbase = mujoco.mj_name2id(
@@ -225,7 +225,6 @@ class World:
 
         Constant for a mounted camera, so ``T_world_cam = fk_flange(q) @ T_flange_cam``.
         """
-        from sim.cameras import T_world_cam_from_mj
 
         cid, spec = self._cams[name] if name in self._cams else (None, None)
         if spec is None or spec.mount is None:

@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from perception.presence import PresenceCalibration
+
 if TYPE_CHECKING:
     import torch
 
@@ -128,6 +130,9 @@ class SemanticBackbone(ABC):
     # {"red": ["red", ...]}, "object": {...}}), so the Localizer can map unseen words onto
     # them (perception.language); None = open vocabulary (SAM3), phrases go in as they are.
     vocabulary: dict[str, dict[str, list[str]]] | None = None
+    # How "present" is read from this backbone alone, calibrated on training scenes and
+    # shipped in its checkpoint (None: uncalibrated, the presence head's max over views).
+    presence: PresenceCalibration | None = None
 
     def __init__(self) -> None:
         self._cache: OrderedDict[str, ImageFeatures] = OrderedDict()

@@ -30,6 +30,7 @@ from perception.backbones.base import (
     check_rgb,
 )
 from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
+from perception.presence import PresenceCalibration
 
 TEXT_TABLE = "text_features.pt"  # the canonical phrases' MiniLM features, beside the checkpoint
 
@@ -181,12 +182,10 @@ def count_parameters(module: nn.Module) -> int:
 class SimBackbone(SemanticBackbone):
     """SemanticBackbone over SimBackboneNet + frozen MiniLM. checkpoint: a state_dict file
     (``{"config": {...}, "state_dict": {...}}`` as written by ``save_checkpoint``, optionally
-    with the shipped ``presence_rule`` / ``presence_threshold`` and ``vocabulary``) or None for
+    with the shipped presence calibration and ``vocabulary``) or None for
     random init (the architecture, to be trained)."""
 
     name = "sim"
-    presence_rule: str | None = None
-    presence_threshold: float = 0.5
 
     def __init__(
         self,
@@ -196,7 +195,6 @@ class SimBackbone(SemanticBackbone):
         seed: int = 0,
     ) -> None:
         super().__init__()
-        self.presence_thresholds: dict[str, float] = {}
         if checkpoint is not None:
             blob = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
             cfg = SimBackboneConfig(
@@ -205,11 +203,8 @@ class SimBackbone(SemanticBackbone):
             self.net = SimBackboneNet(cfg)
             self.net.load_state_dict(blob["state_dict"])
             # calibrated on training scenes at ship time: how to read "present" from this
-            # backbone alone (perception.training.calibrate_localizer.LOCALIZER_RULES)
-            self.presence_rule = blob.get("presence_rule")
-            self.presence_threshold = float(blob.get("presence_threshold", 0.5))
-            # per capture rig (Capture.meta["rig"]), e.g. {"wrist": ...}: calibrated likewise
-            self.presence_thresholds = dict(blob.get("presence_thresholds", {}))
+            # backbone alone, per capture rig too (perception.presence)
+            self.presence = PresenceCalibration.from_checkpoint(blob)
             self.vocabulary = blob.get("vocabulary")  # the words it was trained on, by kind
         else:
             with torch.random.fork_rng(devices=[]):  # seeded init, global RNG untouched

@@ -1,5 +1,7 @@
-"""Language helpers that need no language model: WordNet lookups (``wordnet``) and the lexicon
-that maps unseen words onto a closed-vocabulary backbone's trained words (``lexicon``)."""
+"""Language without a language model: the command grammar (``grammar``, closed word classes in
+``words``, object words in ``objects``, the typed parse in ``parse``), the object vocabulary
+(``vocabulary``), WordNet lookups (``wordnet``) and the lexicon that maps unseen words onto a
+closed-vocabulary backbone's trained words (``lexicon``). Imports nothing above perception."""
 
 from __future__ import annotations
 

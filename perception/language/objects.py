@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from perception.language.lexicon import Lexicon
 from perception.language.parse import WordMeaning
+from perception.language.words import GRAMMAR_WORDS
 
 _ALPHA = re.compile(r"[a-z]+(?:['-][a-z]+)*")
 _MAX_WORDS = 3
@@ -80,7 +81,6 @@ class ObjectWords:
             hit = self._entries.get(tuple(tokens[:n]))
             if hit is not None:
                 return n, hit
-        from perception.language.words import GRAMMAR_WORDS
 
         if not tokens or tokens[0] in GRAMMAR_WORDS:
             return None
@@ -92,8 +92,6 @@ class ObjectWords:
         return None if m is None else (1, m)
 
     def _wordnet(self, word: str, grammar: frozenset[str] | None = None) -> WordMeaning | None:
-        from perception.language.words import GRAMMAR_WORDS
-
         if word in self._cache:
             return self._cache[word]
         out = None
@@ -121,7 +119,6 @@ class ObjectWords:
         """Is ``tokens[0]`` a noun (and no adjective) that WordNet knows, modifying the object
         word right after it ("coffee" in "coffee cup", "tea" in "tea cup")? Such a word names
         no object itself and is recorded with the role "modifier"."""
-        from perception.language.words import GRAMMAR_WORDS
 
         if len(tokens) < 2 or self.open or self.lexicon is None:
             return False

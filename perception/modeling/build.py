@@ -15,6 +15,7 @@ from pathlib import Path
 
 from perception.modeling.config import DecoderConfig
 from perception.modeling.decoder import GASADecoder
+from perception.presence import PresenceCalibration
 
 PAPER = DecoderConfig()
 CONFIGS: dict[str, DecoderConfig] = {
@@ -74,7 +75,6 @@ def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0
     dec = build_decoder(DecoderConfig(**blob["config"]))
     dec.load_state_dict({k: v.float() if v.is_floating_point() else v
                          for k, v in blob["state_dict"].items()})  # fmt: skip
-    if "presence_rule" in blob:  # calibrated on training scenes by `train --stage calibrate`
-        dec.presence_rule = str(blob["presence_rule"])
-        dec.presence_threshold = float(blob["presence_threshold"])
+    # calibrated on training scenes by `train --stage calibrate` (None when it was not)
+    dec.presence = PresenceCalibration.from_checkpoint(blob)
     return dec.eval()

@@ -25,6 +25,7 @@ from perception.modeling.gasa import GASACrossAttention, MultiHeadAttention
 from perception.modeling.heads import CentroidHead, MaskHead, ScoreHead
 from perception.modeling.kernels import make_kernel
 from perception.modeling.world_pe import WorldPositionalEncoding
+from perception.presence import PresenceCalibration
 
 
 class DecoderInputError(ValueError):
@@ -89,7 +90,11 @@ def _expect(name: str, t: torch.Tensor, shape: tuple, floating: bool = True) -> 
 
 
 class GASADecoder(nn.Module):
-    """forward(memory, positions, text, pixel_embeddings, qualifier_index, ...) -> DecoderOutput."""
+    """forward(memory, positions, text, pixel_embeddings, qualifier_index, ...) -> DecoderOutput.
+
+    presence: how "present" is read from its outputs, from its checkpoint (``load_decoder``)."""
+
+    presence: PresenceCalibration | None = None
 
     def __init__(self, cfg: DecoderConfig):
         super().__init__()

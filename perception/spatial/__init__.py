@@ -1,1 +1,2 @@
-"""Spatial language: the qualifier/relation vocabulary, the parser and object-aware selection."""
+"""Spatial language: the qualifier/relation vocabulary, the training queries' reader (parser),
+object-aware selection, and the resolver of a command parse over 3D candidates (resolve)."""

@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
+from perception.modeling.world_pe import token_positions, unproject_depth
 from perception.training.data import MIN_VISIBLE_PX, ShardStore, instance_pixel_counts
 from perception.training.queries import SceneObjects
 
@@ -32,7 +34,6 @@ MAX_OBJECTS = 20
 
 def load_backbone_net(path: str | Path):
     """SimBackboneNet from a ``save_checkpoint`` file, eval mode, frozen, channels_last."""
-    from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
 
     blob = torch.load(Path(path), map_location="cpu", weights_only=True)
     cfg = SimBackboneConfig(
@@ -50,8 +51,6 @@ def build_cache(
 ) -> Path:
     """Encode up to max_scenes scenes of ``data_root``; a complete cache is reused."""
     from tqdm import tqdm
-
-    from perception.modeling.world_pe import token_positions, unproject_depth
 
     out = Path(out_dir)
     if (out / "meta.json").exists():

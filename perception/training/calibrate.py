@@ -1,12 +1,9 @@
 """Presence calibration on TRAINING scenes (never the validation split): which decoder output
 says "the object is here", and at which threshold.
 
-Rules (per query over N views, Q queries): presence_mean / presence_max = mean / max over views
-of sigmoid(presence logit); score_max = max over views and queries of sigmoid(score) (the
-paper's "derived from the highest-confidence mask score"); score_consensus = mean over views of
-the best query's sigmoid(score); backbone_max = max over views of the frozen backbone's own
-presence head (SAM3 has one too); mask_max = sigmoid(max over views and pixels of the backbone's
-mask logit / 8) (an object is there if some pixel is confidently it). For each rule the threshold
+The rules are ``perception.presence.RULES`` (score_max is the paper's "derived from the
+highest-confidence mask score"; mask_max: an object is there if some pixel is confidently it).
+For each rule the threshold
 maximising balanced accuracy (present found, absent rejected) on half the samples is kept and
 the rule is scored on the other half. Samples use the rig views (0-3), the deployment views. The
 best rule goes into the decoder checkpoint (``presence_rule``, ``presence_threshold``).
@@ -17,47 +14,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from perception.training.decoder_task import build_inputs, uses_pixel_pos
+from perception.presence import RULES, presence_value
+from perception.training.decoder_inputs import build_inputs, uses_pixel_pos
 from perception.training.queries import sample_query
-
-MASK_LOGIT_SCALE = 0.125
-
-RULES = (
-    "presence_mean",
-    "presence_max",
-    "score_max",
-    "score_consensus",
-    "backbone_max",
-    "mask_max",
-)
-
-
-def presence_value(
-    rule: str,
-    presence_logit: torch.Tensor,
-    scores: torch.Tensor,
-    backbone_presence: torch.Tensor | None = None,
-    backbone_mask: torch.Tensor | None = None,
-) -> float:
-    """presence_logit (N,), scores (N, Q) of one query from the decoder; backbone_presence (N,)
-    or a scalar, backbone_mask (N, h, w): the backbone's logits (needed by the backbone rules)."""
-    if rule in ("backbone_max", "mask_max"):
-        sig = backbone_presence if rule == "backbone_max" else backbone_mask
-        if sig is None:
-            raise ValueError(f"presence rule {rule!r} needs the backbone's outputs")
-        # the max over thousands of pixel logits is far out on the sigmoid (float32 rounds it
-        # to 1.0), so it is read at 1/8 scale where thresholds stay resolvable
-        scale = MASK_LOGIT_SCALE if rule == "mask_max" else 1.0
-        return float((torch.as_tensor(sig).double().max() * scale).sigmoid())
-    if rule == "presence_mean":
-        return float(presence_logit.sigmoid().mean())
-    if rule == "presence_max":
-        return float(presence_logit.sigmoid().max())
-    if rule == "score_max":
-        return float(scores.sigmoid().max())
-    if rule == "score_consensus":
-        return float(scores.sigmoid().amax(-1).mean())
-    raise ValueError(f"presence rule {rule!r}; allowed: {RULES}")
 
 
 def _best_threshold(v: np.ndarray, y: np.ndarray) -> tuple[float, float]:

@@ -20,8 +20,15 @@ from itertools import islice
 
 import numpy as np
 
-from perception.localizer import INSTANCE_CONSENSUS
-from perception.training.calibrate import best_rule, fit_rules, presence_value
+from perception.geometry import build_provider
+from perception.localizer import Localizer, LocalizerConfig
+from perception.presence import INSTANCE_CONSENSUS, presence_value
+from perception.spatial.parser import parse_query
+from perception.training.calibrate import best_rule, fit_rules
+from perception.training.data import ShardStore
+from perception.training.eval_query import RIG_VIEWS, scene_capture
+from perception.training.queries import KINDS, sample_query
+from perception.training.vocab import load_vocabulary
 
 LOCALIZER_RULES = ("mask_max", INSTANCE_CONSENSUS)
 
@@ -54,14 +61,6 @@ def calibrate_backbone_presence(
     {"wrist": the chosen rule's threshold fitted on the free views alone} with its held-out
     balanced accuracy ("rig_heldout_balanced_acc")."""
     from tqdm import tqdm
-
-    from perception.geometry import build_provider
-    from perception.localizer import Localizer, LocalizerConfig
-    from perception.spatial.parser import parse_query
-    from perception.training.data import ShardStore
-    from perception.training.eval_query import RIG_VIEWS, scene_capture
-    from perception.training.queries import KINDS, sample_query
-    from perception.training.vocab import load_vocabulary
 
     vocab = load_vocabulary()
     store = ShardStore(data_root)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from perception.capture import Capture, View
+from perception.geometry import build_provider
 from perception.instances import InstanceConfig
 from perception.localizer import Localizer, LocalizerConfig
 from perception.result import LocateResult
@@ -71,8 +72,6 @@ class Evaluator:
     are cached by content, so a scene's views are encoded once)."""
 
     def __init__(self, backbone, variants, instances: InstanceConfig | None = None):
-        from perception.geometry import build_provider
-
         instances = instances or InstanceConfig()
         self.variants = list(variants)
         self.localizers: dict[tuple[str, str], Localizer] = {}

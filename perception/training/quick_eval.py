@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from perception.training.decoder_task import build_inputs, uses_pixel_pos
+from perception.training.decoder_inputs import build_inputs, uses_pixel_pos
 from perception.training.matching import hard_iou
 from perception.training.queries import sample_query
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from perception.backbones.text import MiniLMTextEncoder
 from perception.training.vocab import Vocabulary
 
 
@@ -32,8 +33,6 @@ class TextCache:
 
     def _enc(self):
         if self._encoder is None:
-            from perception.backbones.text import MiniLMTextEncoder
-
             self._encoder = MiniLMTextEncoder()
         return self._encoder
 

@@ -9,18 +9,17 @@ Held out from training (never in a training query text; the objects themselves s
 - reworded spatial phrases: for every qualifier criterion and relation, the phrases listed in
   ``VAL_QUALIFIER_PHRASES`` / ``VAL_RELATION_PHRASES`` (all parse to the same criterion).
 
-The vocabulary is read from ``scenes/objects.yaml`` (data, not sim code) or given explicitly.
+The object vocabulary itself (``Vocabulary``, ``load_vocabulary``) lives in
+``perception.language.vocabulary``; it is re-exported here for the training code.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
-
-import yaml
-
-SPLITS = ("train", "val")
+from perception.language.vocabulary import (  # noqa: F401 (re-exported for the training code)
+    SPLITS,
+    Vocabulary,
+    load_vocabulary,
+)
 
 # one per class and one per colour
 HELD_OUT_COMBOS: frozenset[tuple[str, str]] = frozenset(
@@ -92,92 +91,3 @@ VAL_RELATION_PHRASES: dict[str, tuple[str, ...]] = {
     "above": ("over",),
     "below": ("underneath",),
 }
-
-
-@dataclass(frozen=True)
-class Vocabulary:
-    """colors / classes: canonical names in the shards' order; *_synonyms: name -> words;
-    held_out: name -> its held-out synonyms, for the names that override the default (the
-    first synonym)."""
-
-    colors: tuple[str, ...]
-    classes: tuple[str, ...]
-    color_synonyms: dict[str, tuple[str, ...]]
-    class_synonyms: dict[str, tuple[str, ...]]
-    held_out: dict[str, tuple[str, ...]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        for c in self.colors:
-            if c not in self.color_synonyms:
-                raise ValueError(f"colour {c!r} has no synonyms entry")
-        for c in self.classes:
-            if c not in self.class_synonyms:
-                raise ValueError(f"class {c!r} has no synonyms entry")
-        synonyms = {**self.color_synonyms, **self.class_synonyms}
-        for name, words in self.held_out.items():
-            if name not in synonyms:
-                raise ValueError(f"held_out names {name!r}, which is no colour or class")
-            stray = set(words) - set(synonyms[name])
-            if stray:
-                raise ValueError(f"{name}: held-out words {sorted(stray)} are not its synonyms")
-
-    def color_words(self, color: str, split: str) -> tuple[str, ...]:
-        """Words that may name ``color`` in ``split`` (val: the name and every synonym; train:
-        those without a held-out word in them, e.g. not "coffee cup" when "cup" is held out)."""
-        return self._words(color, self.color_synonyms[color], split)
-
-    def class_words(self, cls: str, split: str) -> tuple[str, ...]:
-        return self._words(cls, self.class_synonyms[cls], split)
-
-    def _words(self, name: str, syn: tuple[str, ...], split: str) -> tuple[str, ...]:
-        _check_split(split)
-        if split == "val":
-            return (name, *syn)
-        held = set(self.held_out_words())
-        return (name, *(w for w in syn if not held & set(w.split())))
-
-    def trained_words(self) -> dict[str, dict[str, list[str]]]:
-        """Every word the training split names each concept with, by kind: ``{"colour": {"red":
-        ["red", "scarlet", ...]}, "object": {...}}``. Shipped with the backbone checkpoint so
-        the Localizer's lexicon knows which words the backbone was trained on."""
-        return {
-            "colour": {c: list(self.color_words(c, "train")) for c in self.colors},
-            "object": {c: list(self.class_words(c, "train")) for c in self.classes},
-        }
-
-    def held_out_of(self, name: str) -> tuple[str, ...]:
-        """The held-out synonyms of one colour or class: its ``held_out`` words, by default its
-        first synonym."""
-        synonyms = self.color_synonyms.get(name, self.class_synonyms.get(name))
-        if synonyms is None:
-            raise ValueError(f"{name!r} is no colour or class")
-        return self.held_out.get(name, synonyms[:1])
-
-    def held_out_words(self) -> tuple[str, ...]:
-        """The words no training query contains, colours first."""
-        return tuple(w for c in (*self.colors, *self.classes) for w in self.held_out_of(c))
-
-
-def _check_split(split: str) -> None:
-    if split not in SPLITS:
-        raise ValueError(f"split {split!r}; allowed: {SPLITS}")
-
-
-def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
-    """From ``scenes/objects.yaml`` (default: the packaged file). Colours/classes sorted, the
-    order datagen uses for its index arrays."""
-    if path is None:
-        text = resources.files("scenes").joinpath("objects.yaml").read_text()
-    else:
-        text = Path(path).read_text()
-    raw = yaml.safe_load(text)
-    colors = tuple(sorted(raw["colors"]))
-    classes = tuple(sorted(raw["classes"]))
-    entries = {**raw["colors"], **raw["classes"]}
-    return Vocabulary(
-        colors,
-        classes,
-        {c: tuple(raw["colors"][c].get("synonyms", ())) for c in colors},
-        {c: tuple(raw["classes"][c].get("synonyms", ())) for c in classes},
-        {c: tuple(e["held_out"]) for c, e in entries.items() if "held_out" in e},
-    )

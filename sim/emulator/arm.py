@@ -47,7 +47,7 @@ class Arm(abc.ABC):
         return None
 
 
-def _check_q(q: np.ndarray) -> np.ndarray:
+def check_q(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if q.shape != (6,) or not np.all(np.isfinite(q)):
         raise ArmError(f"joint command must be 6 finite values [rad], got {q!r}")
@@ -58,16 +58,16 @@ class KinematicArm(Arm):
     """Perfect tracking: the measured joints are the command."""
 
     def __init__(self, q_rad: np.ndarray):
-        self._q = _check_q(q_rad).copy()
+        self._q = check_q(q_rad).copy()
 
     def step(self, q_cmd_rad: np.ndarray, dt_s: float) -> ArmState:
-        q = _check_q(q_cmd_rad)
+        q = check_q(q_cmd_rad)
         qd = (q - self._q) / dt_s
         self._q = q.copy()
         return ArmState(self._q.copy(), qd)
 
     def reset(self, q_rad: np.ndarray) -> ArmState:
-        self._q = _check_q(q_rad).copy()
+        self._q = check_q(q_rad).copy()
         return ArmState(self._q.copy(), np.zeros(6))
 
 
@@ -107,7 +107,7 @@ class MujocoArm(Arm):
         """Build from ``sim.robot_model.build_arm`` (the project's UR10e)."""
         import mujoco
 
-        try:
+        try:  # the MuJoCo model: only this arm needs it
             from sim import robot_model
         except ImportError as err:
             raise ArmError("sim.robot_model is not available; use KinematicArm") from err
@@ -122,7 +122,7 @@ class MujocoArm(Arm):
         )
 
     def reset(self, q_rad: np.ndarray) -> ArmState:
-        q = _check_q(q_rad)
+        q = check_q(q_rad)
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[self._qadr] = q
         self.data.ctrl[self._act] = q
@@ -130,7 +130,7 @@ class MujocoArm(Arm):
         return ArmState(q.copy(), np.zeros(6))
 
     def step(self, q_cmd_rad: np.ndarray, dt_s: float) -> ArmState:
-        q_cmd = _check_q(q_cmd_rad)
+        q_cmd = check_q(q_cmd_rad)
         n = max(1, int(round(dt_s / self.model.opt.timestep)))
         self.data.ctrl[self._act] = q_cmd
         for _ in range(n):

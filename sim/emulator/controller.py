@@ -26,9 +26,8 @@ SAFETY_NORMAL, SAFETY_PROTECTIVE_STOP, SAFETY_ROBOT_EMERGENCY_STOP = 1, 3, 7
 RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
 BIT_POWER_ON, BIT_PROGRAM_RUNNING = 0, 1
 SAFETY_BIT_NORMAL, SAFETY_BIT_PROTECTIVE, SAFETY_BIT_ROBOT_ESTOP, SAFETY_BIT_ESTOP = 0, 2, 6, 7
-# Start joints [rad]: the project's home keyframe (sim.robot_model.HOME_Q_RAD), copied so the
-# emulator does not import the MuJoCo model module.
-DEFAULT_Q_RAD = np.array([2.7858, -1.9337, 2.0687, -1.7058, -1.5708, 1.2150])
+# Start joints [rad]: the project's home pose
+DEFAULT_Q_RAD = kin.home_q_rad()
 # Deceleration of a protective stop [rad/s^2] (category 2: controlled, fast).
 PROTECTIVE_DECEL_RAD_S2 = 10.0
 

@@ -11,7 +11,9 @@ import time
 
 import numpy as np
 
-from sim.emulator.controller import DEFAULT_Q_RAD
+from sim.emulator import faults
+from sim.emulator.controller import DEFAULT_Q_RAD, ControllerConfig
+from sim.emulator.server import Emulator, EmulatorConfig, make_arm
 
 
 class EmulatorProcessError(RuntimeError):
@@ -31,10 +33,6 @@ _FAULT_OPS = (
 def _child_main(
     conn, host: str, arm: str, q_rad: list[float], rate_hz: float, arm_kw: dict | None = None
 ) -> None:
-    from sim.emulator import faults
-    from sim.emulator.controller import ControllerConfig
-    from sim.emulator.server import Emulator, EmulatorConfig, make_arm
-
     try:
         emu = Emulator(
             EmulatorConfig(host=host),

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.emulator.arm import Arm
+from sim.emulator.arm import Arm, KinematicArm, MujocoArm
 from sim.emulator.controller import DEFAULT_Q_RAD, Controller, ControllerConfig
 from sim.emulator.dashboard import DASHBOARD_PORT, DashboardServer
 from sim.emulator.gripper import ROBOTIQ_PORT, RobotiqServer
 from sim.emulator.rtde import RTDE_PORT, RTDEServer
 from sim.emulator.script import SCRIPT_PORT, ScriptServer
+from sim.emulator.world_arm import WorldArm
 
 
 class EmulatorError(RuntimeError):
@@ -112,7 +113,6 @@ ARM_KINDS = ("kinematic", "mujoco", "world")
 def make_arm(kind: str, q_rad: np.ndarray, scene=None, seed: int | None = None) -> Arm:
     """'kinematic' (exact joint integrator), 'mujoco' (the project's MuJoCo UR10e) or 'world'
     (a full sim.world.World of ``scene`` drawn with ``seed``, gripper and objects included)."""
-    from sim.emulator.arm import KinematicArm, MujocoArm
 
     if kind != "world" and (scene is not None or seed is not None):
         raise EmulatorError(f"scene/seed need arm='world', got arm={kind!r}")
@@ -121,7 +121,5 @@ def make_arm(kind: str, q_rad: np.ndarray, scene=None, seed: int | None = None) 
     if kind == "mujoco":
         return MujocoArm.from_robot_model(q_rad)
     if kind == "world":
-        from sim.emulator.world_arm import WorldArm
-
         return WorldArm.from_scene(scene, seed)
     raise EmulatorError(f"arm must be one of {ARM_KINDS}, got {kind!r}")

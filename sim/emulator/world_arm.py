@@ -22,8 +22,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.emulator.arm import Arm, ArmError, ArmState, _check_q
+from sim import robot_model as rm
+from sim.emulator.arm import Arm, ArmError, ArmState, check_q
 from sim.emulator.gripper import RobotiqState
+from sim.world import World
 
 # The Robotiq 2F-85 register scales (as manipulation.backends.gripper_robotiq maps them).
 SPEED_RANGE_M_S = (0.02, 0.15)
@@ -60,7 +62,6 @@ class WorldArm(Arm):
             raise ArmError("WorldArm needs a World whose scene has the robot (robot: true)")
         self.world = world
         self.lock = threading.Lock()
-        from sim import robot_model as rm
 
         m = world.model
         self._dt = float(m.opt.timestep)
@@ -86,7 +87,6 @@ class WorldArm(Arm):
     @classmethod
     def from_scene(cls, scene=None, seed: int | None = None) -> WorldArm:
         """A World of the scene file (None: the default scene) drawn with ``seed``."""
-        from sim.world import World
 
         try:
             world = World(scene, seed=seed)
@@ -99,7 +99,7 @@ class WorldArm(Arm):
         """Teleport the arm to q_rad (6,) at rest; objects and fingers stay as they are."""
         import mujoco
 
-        q = _check_q(q_rad)
+        q = check_q(q_rad)
         w = self.world
         with self.lock:
             w.data.qpos[self._arm_qpos] = q
@@ -109,7 +109,7 @@ class WorldArm(Arm):
         return ArmState(q.copy(), np.zeros(6))
 
     def step(self, q_cmd_rad: np.ndarray, dt_s: float) -> ArmState:
-        q_cmd = _check_q(q_cmd_rad)
+        q_cmd = check_q(q_cmd_rad)
         w = self.world
         n = max(1, int(round(dt_s / self._dt)))
         with self.lock:

@@ -1,4 +1,4 @@
 """Language-commanded pick episodes (issue 6): spec, perception modes, rig, runner, report.
 
-Modules import their heavy dependencies (mujoco, torch, matplotlib) inside functions.
+The perception modes' names (``modes``) import nothing heavy, for the command line's help.
 """

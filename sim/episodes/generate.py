@@ -19,7 +19,12 @@ import warnings
 
 import numpy as np
 
+from perception.language.parse import NotUnderstood
+from perception.training.queries import SceneObjects, sample_query
+from perception.training.vocab import load_vocabulary as load_query_vocab
+from sim.episodes.grounding import ground, understand_command, visible_objects
 from sim.episodes.spec import EpisodeSpec
+from sim.world import World
 
 HELD_OUT_SEED = 2_000_000
 TRAIN_VAL_SEED_RANGES = ((0, 100_000), (1_000_000, 1_100_000))  # datagen seeds of issue 5
@@ -44,9 +49,6 @@ RANDOM_SCENE = "tabletop_random.yaml"
 
 
 def _scene_objects(world, masks: dict, id_to_name: dict):
-    from perception.training.queries import SceneObjects
-    from sim.episodes.grounding import visible_objects
-
     states = world.object_states()
     vis = visible_objects(masks, id_to_name)
     return (
@@ -76,12 +78,6 @@ def check_seed_range(seed: int, n: int) -> None:
 def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: str = "train"):
     """n EpisodeSpecs (explicit objects on the default scene) with expected objects."""
     from importlib import resources
-
-    from perception.language.parse import NotUnderstood
-    from perception.training.queries import sample_query
-    from perception.training.vocab import load_vocabulary as load_query_vocab
-    from sim.episodes.grounding import ground, understand_command
-    from sim.world import World
 
     if n < 1:
         raise ValueError(f"n must be >= 1, got {n}")

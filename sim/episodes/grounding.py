@@ -11,16 +11,15 @@ the oracle perception mode and the source of ``expected_object`` for ad-hoc comm
 from __future__ import annotations
 
 import functools
-from importlib import resources
 from typing import NamedTuple
 
 import numpy as np
-import yaml
 
 from perception.language import build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
 from perception.language.parse import CommandParse, ObjectPhrase
+from perception.language.vocabulary import load_vocabulary
 from perception.spatial.resolve import resolve
 from perception.spatial.selection import Candidates, SpatialConvention
 
@@ -40,11 +39,7 @@ def scene_words() -> ObjectWords:
     """The object words of the scenes' vocabulary (``scenes/objects.yaml``: every colour and
     class with all its synonyms), with the WordNet lexicon for other words: how the ground
     truth reads a command."""
-    raw = yaml.safe_load(resources.files("scenes").joinpath("objects.yaml").read_text())
-    vocab = {
-        "colour": {c: list(e.get("synonyms", ())) for c, e in raw["colors"].items()},
-        "object": {c: list(e.get("synonyms", ())) for c, e in raw["classes"].items()},
-    }
+    vocab = load_vocabulary().all_words()
     return ObjectWords(vocab, lambda: build_lexicon(vocab, "auto"))
 
 

@@ -28,17 +28,37 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from perception.backbones import build_backbone
+from perception.capture import Capture, View
+from perception.centroid import fit_support_plane
+from perception.geometry import PoseFreeConfig, PoseFreeProvider, build_provider
+from perception.instances import build_instances
 from perception.language.parse import CommandParse
+from perception.localizer import CHECKPOINT_DIR, Localizer, LocalizerConfig
+from perception.modeling.build import load_decoder
 from sim.episodes.grasp_points import grasp_shape, object_points, obstacle_points
 from sim.episodes.grounding import ground, understand_command, visible_objects
+from sim.episodes.modes import ABLATIONS, GEOMETRIES, MODES
+from sim.ground_truth import obstacle_outlines
 
-GEOMETRIES = ("calibrated", "posefree")
-ABLATIONS = ("no_gasa", "no_pe", "neither", "rbf", "cross_view")
-MODES = ("trianguLang", "oracle", "gt_masks", "gasa", *ABLATIONS, "backbone_alone")
+
+class PerceptionMode(Protocol):
+    """What an episode asks of perception (the shipped Localizer, an ablation, the oracle):
+    read the command once, then locate its target in the base frame."""
+
+    name: str
+    geometry: str
+    weights: str
+
+    def understand(self, text: str) -> CommandParse:
+        """The typed parse of a command; raises NotUnderstood."""
+        ...
+
+    def locate(self, obs: Observation, parse: CommandParse) -> Perceived: ...
 
 
 class PerceptionModeError(ValueError):
@@ -59,7 +79,7 @@ class Observation:
 
 
 class Perceived(NamedTuple):
-    """A perception answer in the robot base frame.
+    """A perception answer in the robot base frame, built by keyword.
 
     status: found / not_found / ambiguous; centroid_m (3,) fused centre [m]; centroid_view_m
     (3,) the paper's chosen-view estimate; extent_m (3,); masks (N, H, W) bool of the chosen
@@ -71,16 +91,16 @@ class Perceived(NamedTuple):
 
     status: str
     message: str
-    centroid_m: np.ndarray | None
-    centroid_view_m: np.ndarray | None
-    extent_m: np.ndarray | None
-    masks: np.ndarray | None
-    points_m: np.ndarray | None
-    principal_axis_xy: np.ndarray | None
-    class_hint: str | None
-    obstacles_xy_m: np.ndarray | None
     timings_s: dict
     detail: dict
+    centroid_m: np.ndarray | None = None
+    centroid_view_m: np.ndarray | None = None
+    extent_m: np.ndarray | None = None
+    masks: np.ndarray | None = None
+    points_m: np.ndarray | None = None
+    principal_axis_xy: np.ndarray | None = None
+    class_hint: str | None = None
+    obstacles_xy_m: np.ndarray | None = None
     grasp_center_m: np.ndarray | None = None
 
 
@@ -98,30 +118,33 @@ class OracleMode:
         return understand_command(text)
 
     def locate(self, obs: Observation, parse: CommandParse) -> Perceived:
-        from sim.bench_pick import obstacle_outlines
-
         t0 = time.perf_counter()
         g = ground(parse, obs.states, visible_objects(obs.gt_masks, obs.id_to_name))
         detail = {"parsed": parse.to_json(), "reason": g.reason, "object": g.name}
         if g.status != "found":
-            return _empty(g.status, g.reason, {"total": time.perf_counter() - t0}, detail)
+            return Perceived(
+                status=g.status,
+                message=g.reason,
+                timings_s={"total": time.perf_counter() - t0},
+                detail=detail,
+            )
         s = next(s for s in obs.states if s.name == g.name)
         iid = next(i for i, n in obs.id_to_name.items() if n == s.name)
         masks = np.stack([obs.gt_masks[v.name] == iid for v in obs.capture.views])
-        outlines = _OutlineWorld(obs.states).obstacles(s.name, obstacle_outlines)
+        outlines = obstacle_outlines(obs.states, s.name)
         return Perceived(
-            "found",
-            f"ground truth: {g.reason}",
-            s.center_world.copy(),
-            s.center_world.copy(),
-            np.asarray(s.size_m, float),
-            masks,
-            None,
-            s.T_world_obj[:2, 0].copy(),
-            s.cls,
-            outlines,
-            {"total": time.perf_counter() - t0},
-            detail,
+            status="found",
+            message=f"ground truth: {g.reason}",
+            centroid_m=s.center_world.copy(),
+            centroid_view_m=s.center_world.copy(),
+            extent_m=np.asarray(s.size_m, float),
+            masks=masks,
+            points_m=None,
+            principal_axis_xy=s.T_world_obj[:2, 0].copy(),
+            class_hint=s.cls,
+            obstacles_xy_m=outlines,
+            timings_s={"total": time.perf_counter() - t0},
+            detail=detail,
         )
 
 
@@ -142,9 +165,6 @@ class GTMasksMode:
         return understand_command(text)
 
     def locate(self, obs: Observation, parse: CommandParse) -> Perceived:
-        from perception.centroid import fit_support_plane
-        from perception.instances import build_instances
-
         t0 = time.perf_counter()
         o = OracleMode(self.geometry).locate(obs, parse)
         if o.status != "found":
@@ -162,7 +182,12 @@ class GTMasksMode:
         inst = build_instances(probs, scores, pts_w, geo.valid, fit_support_plane(sub, rng))
         timings = {"geometry": t1 - t0, "total": time.perf_counter() - t0}
         if not inst:
-            return _empty("not_found", "no 3D instance from the true masks", timings, o.detail)
+            return Perceived(
+                status="not_found",
+                message="no 3D instance from the true masks",
+                timings_s=timings,
+                detail=o.detail,
+            )
         best = max(inst, key=lambda i: i.n_pixels)
         c = _apply(T, best.center_m)
         vc = best.view_centroids_m[int(np.argmax(best.view_scores))]
@@ -176,41 +201,26 @@ class GTMasksMode:
             o.detail, extent_m=_list(ext), grasp_extent_m=_list(gext), n_instances=len(inst)
         )  # >1: the Localizer's merge split one object
         return Perceived(
-            "found",
-            o.message,
-            c,
-            cv,
-            gext,
-            o.masks,
-            gp,
-            axis,
-            o.class_hint,
-            obstacles,
-            timings,
-            detail,
-            gc,
+            status="found",
+            message=o.message,
+            centroid_m=c,
+            centroid_view_m=cv,
+            extent_m=gext,
+            masks=o.masks,
+            points_m=gp,
+            principal_axis_xy=axis,
+            class_hint=o.class_hint,
+            obstacles_xy_m=obstacles,
+            timings_s=timings,
+            detail=detail,
+            grasp_center_m=gc,
         )
 
 
 def _provider(geometry: str):
-    from perception.geometry import PoseFreeConfig, PoseFreeProvider, build_provider
-
     if geometry == "posefree":
         return PoseFreeProvider(PoseFreeConfig(use_view0_pose=True))
     return build_provider("calibrated")
-
-
-class _OutlineWorld:
-    """The two World methods sim.bench_pick.obstacle_outlines reads, over captured states."""
-
-    def __init__(self, states) -> None:
-        self._states = states
-
-    def object_states(self):
-        return self._states
-
-    def obstacles(self, exclude: str, fn) -> np.ndarray:
-        return fn(self, exclude)
 
 
 class LocalizerMode:
@@ -222,7 +232,6 @@ class LocalizerMode:
     def _capture_for_geometry(self, capture):
         if self.geometry == "calibrated":
             return capture
-        from perception.capture import Capture, View
 
         views = tuple(
             View(v.name, v.rgb, v.depth_m, v.K, v.T_world_cam if k == 0 else None)
@@ -240,7 +249,9 @@ class LocalizerMode:
         detail = res.to_json()
         timings = dict(res.timings_s)
         if res.centroid_m is None:
-            return _empty(res.status, res.message, timings, detail)
+            return Perceived(
+                status=res.status, message=res.message, timings_s=timings, detail=detail
+            )
         geo = self.localizer.set_capture(cap).geometry  # cached: no recomputation
         T = _frame_to_base(res.frame, obs.capture)
         c = _apply(T, res.centroid_m)
@@ -257,19 +268,19 @@ class LocalizerMode:
         gc = None if gxy is None else np.array([gxy[0], gxy[1], c[2]])
         detail["grasp_shape"] = {"axis_xy": _list(axis), "extent_m": _list(gext)}
         return Perceived(
-            res.status,
-            res.message,
-            c,
-            cv,
-            gext,
-            res.masks,
-            gp,
-            axis,
-            hint,
-            obstacles,
-            timings,
-            detail,
-            gc,
+            status=res.status,
+            message=res.message,
+            centroid_m=c,
+            centroid_view_m=cv,
+            extent_m=gext,
+            masks=res.masks,
+            points_m=gp,
+            principal_axis_xy=axis,
+            class_hint=hint,
+            obstacles_xy_m=obstacles,
+            timings_s=timings,
+            detail=detail,
+            grasp_center_m=gc,
         )
 
 
@@ -289,12 +300,6 @@ def _apply(T: np.ndarray, p) -> np.ndarray:
 
 def _list(x):
     return None if x is None else [float(v) for v in np.asarray(x).ravel()]
-
-
-def _empty(status: str, message: str, timings: dict, detail: dict) -> Perceived:
-    return Perceived(
-        status, message, None, None, None, None, None, None, None, None, timings, detail
-    )
 
 
 @dataclass(frozen=True)
@@ -319,8 +324,6 @@ class ModeSpec:
 
 
 def checkpoint_dir(path: str | None = None) -> Path:
-    from perception.localizer import CHECKPOINT_DIR
-
     return Path(path) if path is not None else CHECKPOINT_DIR
 
 
@@ -345,9 +348,6 @@ def build_mode(spec: ModeSpec):
         return OracleMode(spec.geometry)
     if spec.name == "gt_masks":
         return GTMasksMode(spec.geometry)
-    from perception.backbones import build_backbone
-    from perception.localizer import Localizer, LocalizerConfig
-    from perception.modeling.build import load_decoder
 
     ck = checkpoint_dir(spec.checkpoint_dir)
     bb = ck / "sim_backbone.pt"

@@ -12,6 +12,14 @@ import math
 
 import numpy as np
 
+from manipulation.ik import ik_nearest
+from manipulation.kinematics import fk_flange
+from manipulation.motion import tcp_limited_joint_caps
+from manipulation.safety import SafetyViolation
+from perception.capture import Capture, View
+from sim.cameras import look_at_rotation
+from sim.world import SimCapture
+
 RIGS = ("fixed", "wrist")
 # (camera position, look-at point) in the base frame [m]: around and above the pickable area
 WRIST_VIEWPOINTS: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
@@ -36,8 +44,6 @@ def capture_fixed(world):
 def _wrist_q(world, p_cam, target, q_now: np.ndarray, T_flange_cam: np.ndarray):
     """Joint solution (6,) that puts the wrist camera at p_cam looking at target, the roll about
     the optical axis chosen so the move from q_now is shortest; None if unreachable."""
-    from manipulation.ik import ik_nearest
-    from sim.cameras import look_at_rotation
 
     R0 = look_at_rotation(np.asarray(p_cam, float), np.asarray(target, float))
     best = None
@@ -59,11 +65,6 @@ def capture_wrist(world, backend, viewpoints=WRIST_VIEWPOINTS, camera: str = "wr
     Raises RigError (nothing moves for a refused viewpoint) when a viewpoint is unreachable or
     unsafe; the arm then stays at the last viewpoint it reached.
     """
-    from manipulation.kinematics import fk_flange
-    from manipulation.motion import tcp_limited_joint_caps
-    from manipulation.safety import SafetyViolation
-    from perception.capture import Capture, View
-    from sim.world import SimCapture
 
     T_fc = world.T_flange_cam(camera)  # the mount calibration (constant)
     views, masks = [], {}

@@ -31,7 +31,17 @@ from pathlib import Path
 
 import numpy as np
 
+from manipulation.pick import pick
+from perception.geometry.base import GeometryError
+from perception.language.parse import NotUnderstood
+from sim.backend import SimBackend
+from sim.episodes.grounding import chosen_object, ground, visible_objects
+from sim.episodes.perception_modes import Observation
+from sim.episodes.report import write_report
+from sim.episodes.rig import RIGS, RigError, capture_fixed, capture_wrist
 from sim.episodes.spec import EpisodeSpec, infer_command_type
+from sim.jsonio import json_default
+from sim.world import World
 
 TABLE_MARGIN_M = 0.02
 MAX_OBJECT_EXTENT_M = 0.30  # plan-view size of the largest graspable object, with margin [m]
@@ -54,8 +64,6 @@ class EpisodeConfig:
     report: bool = True
 
     def __post_init__(self) -> None:
-        from sim.episodes.rig import RIGS
-
         if self.rig not in RIGS:
             raise ValueError(f"EpisodeConfig.rig {self.rig!r}; allowed: {list(RIGS)}")
         for name in ("hold_s", "min_rise_m", "chosen_margin_m", "max_target_height_m"):
@@ -68,10 +76,9 @@ def _vec(x):
     return None if x is None else [float(v) for v in np.asarray(x).ravel()]
 
 
-def _probe_backend(world):
+def probe_backend(world):
     """A SimBackend that records the TCP and every object's centre when the gripper is told to
     close (pick closes to 0; the pre-grasp "open" to the planned width is not a closure)."""
-    from sim.backend import SimBackend
 
     class ProbeBackend(SimBackend):
         closures: list = []
@@ -101,7 +108,7 @@ def _failure_from_pick(reason: str | None, message: str) -> str:
     return "grasp_failed"  # too_wide / too_flat / too_small / bad_input / grasp_failed / dropped
 
 
-def _target_check(c: np.ndarray, world, cfg: EpisodeConfig) -> tuple[str, str] | None:
+def target_check(c: np.ndarray, world, cfg: EpisodeConfig) -> tuple[str, str] | None:
     """Refuse a target that is not on the table top (no motion toward it)."""
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         return "unsafe", f"target {c.tolist()} is not a finite 3D point"
@@ -169,29 +176,14 @@ def run_episode(
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "episode.json").write_text(json.dumps(rec, indent=1, default=_json_default))
+        (out / "episode.json").write_text(json.dumps(rec, indent=1, default=json_default))
         if config.report and data is not None:
-            from sim.episodes.report import write_report
-
             write_report(out / "report.png", rec, data)
             rec["report"] = str(out / "report.png")
     return rec
 
 
-def _json_default(x):
-    if isinstance(x, np.ndarray | np.generic):
-        return x.tolist()
-    return str(x)
-
-
 def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: float) -> dict:
-    from perception.geometry.base import GeometryError
-    from perception.language.parse import NotUnderstood
-    from sim.episodes.grounding import chosen_object, ground, visible_objects
-    from sim.episodes.perception_modes import Observation
-    from sim.episodes.rig import RigError, capture_fixed, capture_wrist
-    from sim.world import World
-
     timings = rec.setdefault("timings_s", {})
     rec.update(expected_object=spec.expect, expected_failure=spec.expected_failure)
     t0 = time.perf_counter()
@@ -206,7 +198,7 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
     world = World(spec.scene_config(), seed=spec.seed)
     backend = tcp0 = None
     try:
-        backend = _probe_backend(world)
+        backend = probe_backend(world)
         backend.connect()
         rec["scene"] = {
             "name": world.config.name,
@@ -268,7 +260,7 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
             return _refuse(rec, spec, p.status, p.message, data)
         c = np.asarray(p.centroid_m if p.grasp_center_m is None else p.grasp_center_m, float)
         rec["grasp_target_m"] = _vec(c)
-        bad = _target_check(c, world, cfg) or _extent_check(p.extent_m)
+        bad = target_check(c, world, cfg) or _extent_check(p.extent_m)
         if bad is not None:
             return _refuse(rec, spec, bad[0], bad[1], data)
         return _pick_and_verify(rec, spec, cfg, world, backend, p, c, by_name, expect, data)
@@ -313,8 +305,6 @@ def _refuse(rec: dict, spec, failure: str, message: str, data) -> dict | None:
 
 
 def _pick_and_verify(rec, spec, cfg, world, backend, p, c, by_name, expect, data) -> dict:
-    from manipulation.pick import pick
-
     timings = rec["timings_s"]
     kw = {
         "extent_m": None if p.extent_m is None else tuple(float(v) for v in p.extent_m),

@@ -28,6 +28,11 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from perception.language.parse import NotUnderstood
+from sim.episodes.grounding import understand_command
+from sim.scene import SceneError
+from sim.scene_yaml import load_scene, parse_objects
+
 FAILURES = (
     "not_understood", "not_found", "ambiguous", "unreachable", "unsafe", "grasp_failed",
     "wrong_object",
@@ -66,7 +71,6 @@ class EpisodeSpec:
 
     def scene_config(self):
         """The validated SceneConfig (sampled objects still to draw with ``seed``)."""
-        from sim.scene import load_scene
 
         cfg = load_scene(self.scene_base)
         return cfg if self.objects is None else cfg.with_objects(tuple(self.objects))
@@ -107,8 +111,6 @@ class EpisodeSpec:
 
 def infer_command_type(command: str, expect: str | None, expect_failure: str | None = None):
     """plain / colour / qualifier / relation / absent / ambiguous / refused from the parse."""
-    from perception.language.parse import NotUnderstood
-    from sim.episodes.grounding import understand_command
 
     if expect is None:
         if expect_failure == "not_understood":
@@ -144,7 +146,6 @@ def _resolve_base(base: str, src: Path) -> str:
 
 def parse_episodes(doc, source: str = "<episodes>", base_dir: Path | None = None):
     """Validated EpisodeSpecs from a parsed document ``{"episodes": [...]}``."""
-    from sim.scene import SceneError, parse_objects
 
     src = Path(base_dir or ".") / "_"
     if not isinstance(doc, dict) or "episodes" not in doc:

@@ -8,7 +8,6 @@ import math
 import numpy as np
 
 from manipulation import calibrate_cli, robot_cli
-from manipulation.bench import home_q_rad
 from manipulation.calibration import HandEyeCalibration
 from manipulation.charuco import (
     BoardNotFoundError,
@@ -16,7 +15,7 @@ from manipulation.charuco import (
     detect_board,
     render_board_view,
 )
-from manipulation.kinematics import fk_flange
+from manipulation.kinematics import fk_flange, home_q_rad
 from manipulation.transforms import invert_T, make_T, pose_error, rot_x, rot_z
 
 K = np.array([[600.0, 0.0, 319.5], [0.0, 600.0, 239.5], [0.0, 0.0, 1.0]])

@@ -230,9 +230,10 @@ def test_execute_with_a_wrist_scan_picks_on_a_backend(tmp_path, monkeypatch, cap
     RTDE backend: the scan is posed from the measured joints and the cube is picked."""
     import cv2
 
-    from manipulation.bench import home_q_rad
+    from manipulation.kinematics import home_q_rad
     from sim.backend import SimBackend
-    from sim.scene import ObjectSpec, load_scene
+    from sim.scene import ObjectSpec
+    from sim.scene_yaml import load_scene
     from sim.world import World
 
     world = World(

@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 from manipulation.backends.base import RobotBackend, RobotState
-from manipulation.bench import home_q_rad
 from manipulation.calibration import HandEyeCalibration
 from manipulation.gripper import T_flange_tcp_from_offset
 from manipulation.ik import ik_nearest
-from manipulation.kinematics import fk, fk_flange
+from manipulation.kinematics import fk, fk_flange, home_q_rad
 from manipulation.safety import SafetyViolation
 from manipulation.transforms import make_T, rot_z
 from manipulation.wrist_scan import ScanError, wrist_scan
@@ -114,7 +113,7 @@ def test_scan_on_the_sim_backend_matches_the_rendered_wrist_camera():
     """Base frame = world: a scan on SimBackend, posed with the model's true mount, gives the
     pose the world reports for its wrist camera."""
     from sim.backend import SimBackend
-    from sim.scene import load_scene
+    from sim.scene_yaml import load_scene
     from sim.world import World
 
     world = World(load_scene(None).with_objects(()))

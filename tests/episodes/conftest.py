@@ -30,18 +30,14 @@ class StubPerception:
             raise self.error
         c = self.centroid_m
         return Perceived(
-            self.status,
-            "stub",
-            c,
-            c,
-            self.extent_m,
-            None,
-            None,
-            None,
-            "cube",
-            None,
-            {"total": 0.0},
-            {},
+            status=self.status,
+            message="stub",
+            timings_s={"total": 0.0},
+            detail={},
+            centroid_m=c,
+            centroid_view_m=c,
+            extent_m=self.extent_m,
+            class_hint="cube",
         )
 
 

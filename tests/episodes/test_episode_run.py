@@ -118,7 +118,7 @@ def test_crash_inside_episode_is_recorded(cube_spec, fast_config, tmp_path):
 def test_wrist_rig_poses_from_forward_kinematics():
     from sim.backend import SimBackend
     from sim.episodes.rig import WRIST_VIEWPOINTS, capture_wrist
-    from sim.scene import load_scene
+    from sim.scene_yaml import load_scene
     from sim.world import World
 
     with World(load_scene(None).with_objects(cube_objects())) as w:

@@ -8,6 +8,7 @@ import pytest
 from perception.capture import Capture, CaptureError, View
 from perception.instances import InstanceConfig
 from perception.localizer import Localizer, LocalizerConfig
+from perception.presence import PresenceCalibration
 from perception.result import NOT_UNDERSTOOD
 from perception.spatial.vocabulary import QUALIFIER_INDEX
 
@@ -137,7 +138,7 @@ def test_backbone_alone_reads_presence_by_the_rule_shipped_in_its_checkpoint(tmp
     from perception.backbones import build_backbone
     from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
     from perception.geometry import build_provider
-    from perception.training.calibrate import presence_value
+    from perception.presence import presence_value
 
     torch.manual_seed(0)
     path = save_checkpoint(SimBackboneNet(), tmp_path / "bb.pt")
@@ -196,7 +197,7 @@ def _consensus_localizer(n_views):
     from perception.localizer import INSTANCE_CONSENSUS
 
     bb = build_backbone("sim")
-    bb.presence_rule, bb.presence_threshold = INSTANCE_CONSENSUS, 0.7
+    bb.presence = PresenceCalibration(INSTANCE_CONSENSUS, 0.7)
     loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     one = _capture(1).views[0]
     cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(n_views)))
@@ -272,8 +273,7 @@ def test_a_capture_rig_with_its_own_calibrated_threshold_uses_it():
     from perception.geometry import build_provider
 
     bb = build_backbone("sim")
-    bb.presence_rule, bb.presence_threshold = "instance_consensus", 0.7
-    bb.presence_thresholds = {"wrist": 0.6}
+    bb.presence = PresenceCalibration("instance_consensus", 0.7, {"wrist": 0.6})
     loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     cap = _capture(2)
     wrist = Capture(cap.views, cap.frame, {"rig": "wrist"})

@@ -110,7 +110,7 @@ def _system_wordnet() -> Path | None:
 def test_the_shipped_vocabulary_on_the_real_wordnet():
     """The shipped backbone's trained words with the system WordNet: every synonym a user is
     likely to say for a trained concept either maps to it or stays unchanged, never elsewhere."""
-    from perception.training.vocab import load_vocabulary
+    from perception.language.vocabulary import load_vocabulary
 
     vocab = load_vocabulary()
     lex = Lexicon(vocab.trained_words(), WordNet())

@@ -124,8 +124,8 @@ def test_from_config_builds_the_lexicon_from_the_checkpoint_vocabulary(
 def test_the_shipped_backbone_lists_the_words_it_was_trained_on():
     import torch
 
+    from perception.language.vocabulary import load_vocabulary
     from perception.localizer import DEFAULT_BACKBONE_CKPT
-    from perception.training.vocab import load_vocabulary
 
     vocab = load_vocabulary()
     blob = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu", weights_only=True)

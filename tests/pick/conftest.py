@@ -5,7 +5,7 @@ import pytest
 
 def make_world(*objects):
     """A World of the default scene holding only ``objects`` (ObjectSpec...)."""
-    from sim.scene import load_scene
+    from sim.scene_yaml import load_scene
     from sim.world import World
 
     return World(load_scene(None).with_objects(tuple(objects)))

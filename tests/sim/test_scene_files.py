@@ -18,12 +18,11 @@ from sim.scene import (
     SampleSpec,
     SceneError,
     default_scene_path,
-    load_scene,
     object_radius_m,
-    parse_objects,
     resolve_objects,
     sample_objects,
 )
+from sim.scene_yaml import load_scene, parse_objects
 
 SCENES = sorted(default_scene_path().parent.glob("*.yaml"))
 SCENES = [p for p in SCENES if p.name != "objects.yaml"]

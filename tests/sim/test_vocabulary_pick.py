@@ -9,7 +9,8 @@ import pytest
 
 from sim import robot_model as rm
 from sim.objects import load_vocabulary
-from sim.scene import ObjectSpec, load_scene
+from sim.scene import ObjectSpec
+from sim.scene_yaml import load_scene
 from sim.world import World
 
 ur_analytic_ik = pytest.importorskip("ur_analytic_ik")

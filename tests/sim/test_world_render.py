@@ -10,7 +10,8 @@ import pytest
 from perception.capture import Capture
 from sim.bench_sim import ball_projection_errors, object_surface_errors, probe_scene
 from sim.cameras import unproject
-from sim.scene import default_scene_path, load_scene
+from sim.scene import default_scene_path
+from sim.scene_yaml import load_scene
 from sim.world import World
 
 SCENES = [p for p in sorted(default_scene_path().parent.glob("*.yaml")) if p.name != "objects.yaml"]

@@ -9,9 +9,9 @@ import torch
 
 from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet
 from perception.modeling.build import build_decoder, load_decoder
+from perception.modeling.pixel_inputs import pixel_channels
 from perception.training.decoder_task import save_decoder
 from perception.training.eval import Evaluator, Variant, evaluate, score_query, summarize
-from perception.training.pixel_features import pixel_channels
 from perception.training.report import write_markdown
 from perception.training.vocab import load_vocabulary
 
@@ -113,8 +113,10 @@ def test_held_out_word_detection():
     assert not uses_held_out_words("the cupboard", held)  # whole words only
 
 
-def test_localizer_helper_builds_the_pixel_inputs_the_decoder_was_trained_with():
-    from perception.training.decoder_task import decoder_pixel_embeddings, pixel_inputs
+def test_the_localizer_builds_the_pixel_inputs_the_decoder_was_trained_with():
+    """The Localizer's pixel inputs are the training cache's: points at the cell centres of the
+    stride-2 embeddings, the backbone's own mask logit as the prior (modeling.pixel_inputs)."""
+    from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pixel_inputs
 
     torch.manual_seed(0)
     net = SimBackboneNet(SimBackboneConfig(widths=(8, 8, 16, 16), d_model=32, d_pix=16)).eval()
@@ -124,14 +126,17 @@ def test_localizer_helper_builds_the_pixel_inputs_the_decoder_was_trained_with()
     pts = torch.rand(2, 32, 32, 3)
     pts[0, 0, 0] = float("nan")  # invalid pixels carry NaN points (SceneGeometry)
     ok = torch.rand(2, 32, 32) > 0.1
+    c_pts, c_ok = cell_centres(pts, ok, (16, 16))
+    assert torch.equal(c_pts, torch.nan_to_num(pts)[:, 1::2, 1::2]) and torch.equal(
+        c_ok, ok[:, 1::2, 1::2]
+    )
     for extra, mode in ((0, 0), (pixel_channels(), 1), (pixel_channels() + 1, 2)):
         dec = build_decoder("tiny", pix_dim=16 + extra)
-        got = decoder_pixel_embeddings(net, dec, o.pixel_embed, pts, ok)
+        assert pixel_input_mode(dec.cfg.pix_dim, 16) == mode
+        got = pixel_inputs(o.pixel_embed, c_pts, c_ok, mode, o.mask_logits)
         assert got.shape == (2, 16 + extra, 16, 16)
-        want = pixel_inputs(
-            o.pixel_embed, pts[:, 1::2, 1::2], ok[:, 1::2, 1::2], mode, o.mask_logits
-        )
-        assert torch.allclose(got, want, atol=1e-6)
+    with pytest.raises(ValueError, match="pix_dim"):
+        pixel_input_mode(16 + 5, 16)
 
 
 def test_default_only_evaluates_just_the_shipped_default(synth_data, tmp_path):

@@ -17,13 +17,13 @@ import torch
 
 from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet, save_checkpoint
 from perception.modeling.build import build_decoder
+from perception.modeling.pixel_inputs import pixel_channels, pixel_position_features
 from perception.training.cache import FeatureCache, build_cache, load_backbone_net
 from perception.training.config import load_config
 from perception.training.data import ShardStore, multiview_sample, view_queries
 from perception.training.decoder_task import DecoderTask
 from perception.training.loop import TrainConfig, lr_at, train
 from perception.training.matching import matched_loss
-from perception.training.pixel_features import pixel_channels, pixel_position_features
 from perception.training.textcache import TextCache
 from perception.training.vocab import load_vocabulary
 
@@ -259,7 +259,8 @@ def test_pretraining_steps_and_backbone_metrics(synth_data, tmp_path):
 
 
 def test_presence_calibration_picks_a_rule_on_training_samples(setup):
-    from perception.training.calibrate import RULES, calibrate_presence
+    from perception.presence import RULES
+    from perception.training.calibrate import calibrate_presence
 
     task = _task(setup)
     root, net, cache, text = setup
@@ -330,7 +331,7 @@ def test_multi_phrase_pretraining_with_dense_aux_labels(synth_data, tmp_path):
 
 
 def test_backbone_presence_rules_need_backbone_outputs():
-    from perception.training.calibrate import presence_value
+    from perception.presence import presence_value
 
     pres, scores = torch.tensor([-5.0, -4.0]), torch.full((2, 3), -3.0)
     mask = torch.full((2, 4, 4), -6.0)

@@ -1,0 +1,88 @@
+"""Reading "the object is here" from a part's outputs: the presence rules and the calibration
+record a checkpoint ships (fitted on training scenes by ``perception/training/calibrate*.py``).
+
+Rules (per query over N views, Q decoder queries): presence_mean / presence_max = mean / max
+over views of sigmoid(presence logit); score_max = max over views and queries of
+sigmoid(score); score_consensus = mean over views of the best query's sigmoid(score);
+backbone_max = max over views of the frozen backbone's presence head; mask_max =
+sigmoid(max over views and pixels of the backbone's mask logit / 8); instance_consensus = the
+best 3D instance's multi-view consensus score (the Localizer reads it off its instances).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import torch
+
+MASK_LOGIT_SCALE = 0.125
+INSTANCE_CONSENSUS = "instance_consensus"
+RULES = (
+    "presence_mean",
+    "presence_max",
+    "score_max",
+    "score_consensus",
+    "backbone_max",
+    "mask_max",
+)
+
+
+@dataclass(frozen=True)
+class PresenceCalibration:
+    """rule: one of RULES or INSTANCE_CONSENSUS; threshold: absent below it; by_rig: thresholds
+    for particular capture rigs (``Capture.meta["rig"]``, e.g. "wrist")."""
+
+    rule: str
+    threshold: float
+    by_rig: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.rule not in (*RULES, INSTANCE_CONSENSUS):
+            raise ValueError(
+                f"presence rule {self.rule!r}; allowed: {RULES + (INSTANCE_CONSENSUS,)}"
+            )
+
+    @classmethod
+    def from_checkpoint(cls, blob: Mapping) -> PresenceCalibration | None:
+        """The record a checkpoint carries (keys presence_rule, presence_threshold and
+        optionally presence_thresholds), or None when it was not calibrated."""
+        if "presence_rule" not in blob or blob["presence_rule"] is None:
+            return None
+        by_rig = {str(k): float(v) for k, v in dict(blob.get("presence_thresholds", {})).items()}
+        return cls(str(blob["presence_rule"]), float(blob.get("presence_threshold", 0.5)), by_rig)
+
+    def threshold_for(self, rig: str | None) -> float:
+        return float(self.by_rig.get(rig, self.threshold)) if rig is not None else self.threshold
+
+
+def presence_value(
+    rule: str,
+    presence_logit: torch.Tensor,
+    scores: torch.Tensor | None,
+    backbone_presence: torch.Tensor | None = None,
+    backbone_mask: torch.Tensor | None = None,
+) -> float:
+    """presence_logit (N,), scores (N, Q) of one query from the decoder; backbone_presence (N,)
+    or a scalar, backbone_mask (N, h, w): the backbone's logits (needed by the backbone rules)."""
+    import torch
+
+    if rule in ("backbone_max", "mask_max"):
+        sig = backbone_presence if rule == "backbone_max" else backbone_mask
+        if sig is None:
+            raise ValueError(f"presence rule {rule!r} needs the backbone's outputs")
+        # the max over thousands of pixel logits is far out on the sigmoid (float32 rounds it
+        # to 1.0), so it is read at 1/8 scale where thresholds stay resolvable
+        scale = MASK_LOGIT_SCALE if rule == "mask_max" else 1.0
+        return float((torch.as_tensor(sig).double().max() * scale).sigmoid())
+    if rule == "presence_mean":
+        return float(presence_logit.sigmoid().mean())
+    if rule == "presence_max":
+        return float(presence_logit.sigmoid().max())
+    if rule == "score_max":
+        return float(scores.sigmoid().max())
+    if rule == "score_consensus":
+        return float(scores.sigmoid().amax(-1).mean())
+    raise ValueError(f"presence rule {rule!r}; allowed: {RULES}")

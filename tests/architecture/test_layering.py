@@ -1,0 +1,92 @@
+"""The import graph follows the house plan: perception <- manipulation <- sim, and inference
+never imports training code. Every import counts, at the top of a module or inside a function.
+
+Known exception, to go with issue 17 (an episode generator of its own, not the training query
+sampler): ``sim/episodes/generate.py`` draws its commands from ``perception.training.queries``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).parents[2]
+PACKAGES = ("perception", "manipulation", "sim")
+ALLOWED = {("sim.episodes.generate", "perception.training.queries"),
+           ("sim.episodes.generate", "perception.training.vocab")}  # fmt: skip
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports_of(path: Path, module: str) -> set[str]:
+    """Every module a file imports (absolute, relative imports resolved); ``from a import b``
+    counts as ``a``, and as ``a.b`` where ``b`` is itself a module of ours (a package import
+    such as ``from perception import training``)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                keep = len(module.split(".")) - node.level + (path.name == "__init__.py")
+                base = ".".join([*module.split(".")[:keep], *([base] if base else [])])
+            out.add(base)
+            for a in node.names:
+                sub = ROOT.joinpath(*f"{base}.{a.name}".split("."))
+                if sub.is_dir() or sub.with_suffix(".py").is_file():
+                    out.add(f"{base}.{a.name}")
+    return out
+
+
+def violations(root: Path, allowed=frozenset()) -> list[str]:
+    """Wrong-way imports under ``root``: perception importing manipulation or sim,
+    manipulation importing sim, anything outside perception/training importing it."""
+    bad = []
+    for pkg in PACKAGES:
+        for path in sorted((root / pkg).rglob("*.py")):
+            mod = module_name(path, root)
+            for imp in sorted(imports_of(path, mod)):
+                top = imp.split(".")[0]
+                why = None
+                if mod.startswith("perception") and top in ("manipulation", "sim"):
+                    why = "perception imports a layer above it"
+                elif mod.startswith("manipulation") and top == "sim":
+                    why = "manipulation imports sim"
+                elif imp.startswith("perception.training") and not mod.startswith(
+                    "perception.training"
+                ):
+                    why = "training code imported outside perception/training"
+                if why and (mod, imp) not in allowed:
+                    bad.append(f"{mod} -> {imp}: {why}")
+    return bad
+
+
+def test_the_project_imports_only_the_right_way():
+    assert violations(ROOT, ALLOWED) == []
+
+
+def test_the_known_exception_is_still_needed():
+    """An exception that no longer exists must leave the allow-list."""
+    found = {tuple(v.split(":")[0].split(" -> ")) for v in violations(ROOT)}
+    assert found == ALLOWED
+
+
+def test_a_wrong_way_import_is_caught(tmp_path):
+    for pkg in PACKAGES:
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "perception" / "localizer.py").write_text(
+        "def f():\n    from perception.training.calibrate import x\n"
+    )
+    (tmp_path / "perception" / "result.py").write_text("from sim.world import World\n")
+    (tmp_path / "manipulation" / "pick.py").write_text("import sim.backend\n")
+    (tmp_path / "sim" / "episode.py").write_text("from perception.localizer import Localizer\n")
+    bad = violations(tmp_path)
+    assert any("perception.localizer -> perception.training.calibrate" in b for b in bad)
+    assert any("perception.result -> sim.world" in b for b in bad)
+    assert any("manipulation.pick -> sim.backend" in b for b in bad)
+    assert not any(b.startswith("sim.episode ") for b in bad)  # sim may import perception

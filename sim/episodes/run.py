@@ -37,6 +37,15 @@ from perception.language.parse import NotUnderstood
 from sim.backend import SimBackend
 from sim.episodes.grounding import chosen_object, ground, visible_objects
 from sim.episodes.perception_modes import Observation
+from sim.episodes.record import (
+    EpisodeRecord,
+    PerceptionPart,
+    PickPart,
+    Score,
+    perception_errors,
+    score_pick,
+    score_refusal,
+)
 from sim.episodes.report import write_report
 from sim.episodes.rig import RIGS, RigError, capture_fixed, capture_wrist
 from sim.episodes.spec import EpisodeSpec, infer_command_type
@@ -100,14 +109,6 @@ def probe_backend(world):
     return b
 
 
-def _failure_from_pick(reason: str | None, message: str) -> str:
-    if reason == "unreachable":
-        return "unreachable"
-    if reason in ("unsafe", "not_connected") or (reason == "backend_fault" and "table" in message):
-        return "unsafe"  # refused by the envelope, or the arm touched the table (halted)
-    return "grasp_failed"  # too_wide / too_flat / too_small / bad_input / grasp_failed / dropped
-
-
 def target_check(c: np.ndarray, world, cfg: EpisodeConfig) -> tuple[str, str] | None:
     """Refuse a target that is not on the table top (no motion toward it)."""
     if c.shape != (3,) or not np.all(np.isfinite(c)):
@@ -142,65 +143,96 @@ def _extent_check(extent_m) -> tuple[str, str] | None:
     return None
 
 
+@dataclass
+class _Stages:
+    """What the stages have produced so far (each field set once), for the record at the end,
+    however the episode ends."""
+
+    parse: dict | None = None
+    scene: dict | None = None
+    expected_object: str | None = None
+    expected_failure: str | None = None
+    expected_reason: str | None = None
+    command_type: str | None = None
+    perception: PerceptionPart | None = None
+    pick: PickPart | None = None
+    motion: dict | None = None
+    data: dict | None = None  # what the report draws
+
+
 def run_episode(
     spec: EpisodeSpec,
     perception,
     config: EpisodeConfig = EpisodeConfig(),
     out_dir: str | Path | None = None,
 ) -> dict:
-    """Run one episode with a perception mode object (sim.episodes.perception_modes); returns
-    the record (also written to out_dir/episode.json, with out_dir/report.png)."""
+    """Run one episode with a perception mode (sim.episodes.perception_modes.PerceptionMode):
+    setup, perceive, act, score. Returns the record's JSON document (also written to
+    out_dir/episode.json, with out_dir/report.png)."""
     t_start = time.perf_counter()
-    rec: dict = {
-        "id": spec.id,
-        "command": spec.command,
-        "mode": perception.name,
-        "geometry": perception.geometry,
-        "weights": perception.weights,
-        "rig": config.rig,
-    }
+    st = _Stages(expected_object=spec.expect, expected_failure=spec.expected_failure)
+    timings: dict = {}
+    tb = None
     try:
-        data = _run(spec, perception, config, rec, t_start)
+        score = _run(spec, perception, config, st, timings)
     except Exception as e:  # a crash is this episode's failure, never the bench's
-        rec.update(
-            success=False,
-            failure="error",
-            failure_message=f"{type(e).__name__}: {e}",
-            traceback=traceback.format_exc(limit=8),
-        )
-        rec.setdefault("target_found", False)
-        data = None
-    rec.setdefault("timings_s", {})["total"] = time.perf_counter() - t_start
-    for k in ("chosen_object", "expected_object", "localization_error_m", "grasp_error_m"):
-        rec.setdefault(k, None)
+        score = Score(False, "error", f"{type(e).__name__}: {e}")
+        tb = traceback.format_exc(limit=8)
+    timings["total"] = time.perf_counter() - t_start
+    record = EpisodeRecord(
+        id=spec.id,
+        command=spec.command,
+        mode=perception.name,
+        geometry=perception.geometry,
+        weights=perception.weights,
+        rig=config.rig,
+        expected_object=st.expected_object,
+        expected_failure=st.expected_failure,
+        score=score,
+        timings_s=timings,
+        parse=st.parse,
+        scene=st.scene,
+        command_type=st.command_type,
+        expected_reason=st.expected_reason,
+        perception=st.perception,
+        pick=st.pick,
+        motion=st.motion,
+        traceback=tb,
+    )
+    doc = record.to_json()
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "episode.json").write_text(json.dumps(rec, indent=1, default=json_default))
-        if config.report and data is not None:
-            write_report(out / "report.png", rec, data)
-            rec["report"] = str(out / "report.png")
-    return rec
+        (out / "episode.json").write_text(json.dumps(doc, indent=1, default=json_default))
+        if config.report and st.data is not None and tb is None:
+            doc["report"] = str(write_report(out / "report.png", doc, st.data))
+    return doc
 
 
-def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: float) -> dict:
-    timings = rec.setdefault("timings_s", {})
-    rec.update(expected_object=spec.expect, expected_failure=spec.expected_failure)
+def _refused(failure: str, message: str, st: _Stages, timings: dict) -> Score:
+    """Nothing moves toward any target: the episode ends here."""
+    timings.update(planning=0.0, execution=0.0)
+    timings.setdefault("perception", 0.0)
+    return score_refusal(failure, message, st.expected_object, st.expected_failure)
+
+
+def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, st: _Stages, timings: dict) -> Score:
     t0 = time.perf_counter()
     try:  # parsed once, before anything is built or moved; the parse goes down to perception
         parsed = perception.understand(spec.command)
-        rec["parse"] = parsed.to_json()
+        st.parse = parsed.to_json()
     except NotUnderstood as e:
-        rec["parse"] = {"refusal": e.to_json()}
+        st.parse = {"refusal": e.to_json()}
         timings["parse"] = time.perf_counter() - t0
-        return _not_understood(rec, spec, cfg, e)
+        return _not_understood(spec, cfg, e, st, timings)
     timings["parse"] = time.perf_counter() - t0
     world = World(spec.scene_config(), seed=spec.seed)
     backend = tcp0 = None
     try:
+        # ---- setup: the scene, the capture, what is expected --------------------------------
         backend = probe_backend(world)
         backend.connect()
-        rec["scene"] = {
+        st.scene = {
             "name": world.config.name,
             "base": spec.scene_base,
             "seed": spec.seed,
@@ -211,63 +243,66 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
             sc = capture_fixed(world) if cfg.rig == "fixed" else capture_wrist(world, backend)
         except RigError as e:
             timings["capture"] = time.perf_counter() - t0
-            return _refuse(rec, spec, "unsafe", f"capture: {e}", None)
+            return _refused("unsafe", f"capture: {e}", st, timings)
         timings["capture"] = time.perf_counter() - t0
         states = world.object_states()
         by_name = {s.name: s for s in states}
         obs = Observation(sc.capture, sc.masks, sc.id_to_name, states)
-        expect, exp_fail = spec.expect, spec.expected_failure
         if cfg.auto_expect:
             g = ground(parsed, states, visible_objects(sc.masks, sc.id_to_name))
-            expect = g.name if g.status == "found" else None
-            exp_fail = None if expect is not None else g.status
-            rec["expected_reason"] = g.reason
-        rec.update(
-            expected_object=expect,
-            expected_failure=exp_fail,
-            command_type=spec.command_type or infer_command_type(spec.command, expect, exp_fail),
+            st.expected_object = g.name if g.status == "found" else None
+            st.expected_failure = None if st.expected_object is not None else g.status
+            st.expected_reason = g.reason
+        expect = st.expected_object
+        st.command_type = spec.command_type or infer_command_type(
+            spec.command, expect, st.expected_failure
         )
-        data = {"capture": sc, "states": states, "perceived": None, "closure": None, "plan": None}
+        st.data = {"capture": sc, "states": states, "perceived": None, "closure": None}
         backend.clear_trace()
         tcp0 = world.T_world_tcp()[:3, 3].copy()
+        # ---- perceive ------------------------------------------------------------------------
         t0 = time.perf_counter()
         try:
             p = perception.locate(obs, parsed)
         except GeometryError as e:  # e.g. pose-free views that do not overlap: nothing located
             timings["perception"] = time.perf_counter() - t0
-            return _refuse(rec, spec, "not_found", f"perception geometry: {e}", data)
+            return _refused("not_found", f"perception geometry: {e}", st, timings)
         timings["perception"] = time.perf_counter() - t0
         timings["perception_stages"] = {k: float(v) for k, v in p.timings_s.items()}
-        data["perceived"] = p
-        rec["perception"] = {"status": p.status, "message": p.message, "detail": p.detail}
-        rec["predicted"] = {
-            "centroid_m": _vec(p.centroid_m),
-            "centroid_view_m": _vec(p.centroid_view_m),
-            "extent_m": _vec(p.extent_m),
-        }
-        rec["target_found"] = p.status == "found"
-        rec["chosen_object"] = chosen_object(p.centroid_m, states, cfg.chosen_margin_m)
-        if expect is not None and p.centroid_m is not None:
-            d = np.asarray(p.centroid_m) - by_name[expect].center_world
-            rec["localization_error_m"] = float(np.linalg.norm(d))
-            rec["localization_error_h_m"] = float(np.linalg.norm(d[:2]))
-            if p.centroid_view_m is not None:
-                dv = np.asarray(p.centroid_view_m) - by_name[expect].center_world
-                rec["localization_error_view_m"] = float(np.linalg.norm(dv))
-        if expect is not None and p.masks is not None:
-            rec["mask_iou"] = _mask_iou(p.masks, sc, expect)
+        st.data["perceived"] = p
+        c = None
+        if p.status == "found":
+            c = np.asarray(p.centroid_m if p.grasp_center_m is None else p.grasp_center_m, float)
+        st.perception = PerceptionPart(
+            status=p.status,
+            message=p.message,
+            detail=p.detail,
+            predicted={
+                "centroid_m": _vec(p.centroid_m),
+                "centroid_view_m": _vec(p.centroid_view_m),
+                "extent_m": _vec(p.extent_m),
+            },
+            target_found=p.status == "found",
+            chosen_object=chosen_object(p.centroid_m, states, cfg.chosen_margin_m),
+            errors=perception_errors(p, by_name, expect, sc),
+            grasp_target_m=None if c is None else _vec(c),
+        )
         if p.status != "found":
-            return _refuse(rec, spec, p.status, p.message, data)
-        c = np.asarray(p.centroid_m if p.grasp_center_m is None else p.grasp_center_m, float)
-        rec["grasp_target_m"] = _vec(c)
+            return _refused(p.status, p.message, st, timings)
         bad = target_check(c, world, cfg) or _extent_check(p.extent_m)
         if bad is not None:
-            return _refuse(rec, spec, bad[0], bad[1], data)
-        return _pick_and_verify(rec, spec, cfg, world, backend, p, c, by_name, expect, data)
+            return _refused(bad[0], bad[1], st, timings)
+        # ---- act, then score -----------------------------------------------------------------
+        st.pick = _pick(cfg, world, backend, p, c, by_name, expect, st.data, timings)
+        return score_pick(
+            expect, st.expected_failure, st.perception.chosen_object, st.pick.pick,
+            st.pick.gripper_closed, st.pick.lifted_object, st.pick.held, cfg.min_rise_m,
+            cfg.hold_s,
+        )  # fmt: skip
     finally:
         if backend is not None and tcp0 is not None:  # motion after the capture, measured
             travel = [float(np.linalg.norm(s.T_base_tcp[:3, 3] - tcp0)) for s in backend.trace]
-            rec["motion"] = {
+            st.motion = {
                 "trace_samples": len(backend.trace),
                 "tcp_travel_m": max(travel, default=0.0),
                 "gripper_closures": len(backend.closures),
@@ -275,37 +310,21 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, rec: dict, t_start: 
         world.close()
 
 
-def _not_understood(rec: dict, spec, cfg: EpisodeConfig, err) -> None:
+def _not_understood(spec, cfg: EpisodeConfig, err, st: _Stages, timings: dict) -> Score:
     """A command that was not understood: no scene is built, no camera moves, nothing moves."""
     if cfg.auto_expect:  # an ad-hoc command: refusing it is the right outcome
-        rec.update(expected_object=None, expected_failure="not_understood")
-        rec["expected_reason"] = str(err)
-    rec["command_type"] = spec.command_type or infer_command_type(
-        spec.command, rec["expected_object"], rec["expected_failure"]
+        st.expected_object, st.expected_failure = None, "not_understood"
+        st.expected_reason = str(err)
+    st.command_type = spec.command_type or infer_command_type(
+        spec.command, st.expected_object, st.expected_failure
     )
-    rec["scene"] = {"base": spec.scene_base, "seed": spec.seed}
-    rec["motion"] = {"trace_samples": 0, "tcp_travel_m": 0.0, "gripper_closures": 0}
-    return _refuse(rec, spec, "not_understood", str(err), None)
+    st.scene = {"base": spec.scene_base, "seed": spec.seed}
+    st.motion = {"trace_samples": 0, "tcp_travel_m": 0.0, "gripper_closures": 0}
+    return _refused("not_understood", str(err), st, timings)
 
 
-def _refuse(rec: dict, spec, failure: str, message: str, data) -> dict | None:
-    """No motion toward any target: the episode ends here."""
-    exp_fail = rec.get("expected_failure", spec.expected_failure)
-    rec.update(
-        failure=failure,
-        failure_message=message,
-        gripper_closed=False,
-        pick=None,
-        success=rec.get("expected_object") is None and failure == exp_fail,
-    )
-    rec.setdefault("target_found", False)
-    rec.setdefault("timings_s", {}).update(planning=0.0, execution=0.0)
-    rec.setdefault("timings_s", {}).setdefault("perception", 0.0)
-    return data
-
-
-def _pick_and_verify(rec, spec, cfg, world, backend, p, c, by_name, expect, data) -> dict:
-    timings = rec["timings_s"]
+def _pick(cfg, world, backend, p, c, by_name, expect, data, timings) -> PickPart:
+    """Plan, check and execute the pick on the backend; the truth after it."""
     kw = {
         "extent_m": None if p.extent_m is None else tuple(float(v) for v in p.extent_m),
         "principal_axis_xy": p.principal_axis_xy,
@@ -325,64 +344,38 @@ def _pick_and_verify(rec, spec, cfg, world, backend, p, c, by_name, expect, data
     timings["planning"] = st.get("plan", 0.0) + st.get("check", 0.0)
     execution = sum(v for k, v in st.items() if k not in ("plan", "check"))
     closed = bool(backend.closures)
-    rec["gripper_closed"] = closed
-    rec["pick"] = {
-        "success": res.success,
-        "stage": res.stage,
-        "reason": res.reason,
-        "message": res.message,
-        "grasp_mode": None if res.plan is None else res.plan.source,
-        "opening_m": res.gripper_opening_m,
-        "object_detected": res.object_detected,
-    }
+    errors: dict = {}
     if closed and res.plan is not None:
         cl = backend.closures[0]
         data["closure"] = cl
         if expect is not None:
             offset = res.plan.T_base_grasp[:3, 3] - c  # planned grasp point relative to the target
             e = cl["tcp"] - (cl["centers"][expect] + offset)
-            rec["grasp_error_m"] = float(np.linalg.norm(e))
-            rec["grasp_error_h_m"] = float(np.linalg.norm(e[:2]))
             d = cl["tcp"] - cl["centers"][expect]
-            rec["tcp_to_center_m"] = {
-                "3d": float(np.linalg.norm(d)),
-                "horizontal": float(np.linalg.norm(d[:2])),
+            errors = {
+                "grasp_error_m": float(np.linalg.norm(e)),
+                "grasp_error_h_m": float(np.linalg.norm(e[:2])),
+                "tcp_to_center_m": {
+                    "3d": float(np.linalg.norm(d)),
+                    "horizontal": float(np.linalg.norm(d[:2])),
+                },
             }
     t0 = time.perf_counter()
     lifted = [n for n in by_name if world.is_lifted(n, cfg.min_rise_m)] if res.success else []
     held = bool(lifted) and world.check_lift_held(lifted[0], cfg.min_rise_m, cfg.hold_s)
-    execution += time.perf_counter() - t0
-    timings["execution"] = execution
-    rec["lifted_object"] = lifted[0] if lifted else None
-    rec["held"] = held
-    went_for = rec["chosen_object"]
-    if lifted and lifted[0] != expect:
-        failure, msg = "wrong_object", f"lifted {lifted[0]!r}, expected {expect!r}"
-    elif lifted and held:
-        failure, msg = None, f"picked {expect!r}"
-    elif closed and went_for != expect:  # the grasp went for another object, or for no object
-        where = "no object" if went_for is None else repr(went_for)
-        failure, msg = "wrong_object", f"the grasp went for {where}, expected {expect!r}"
-    elif not res.success:
-        failure, msg = _failure_from_pick(res.reason, res.message), f"pick: {res.message}"
-    elif not held:
-        failure, msg = (
-            "grasp_failed",
-            f"{expect!r} was not lifted {cfg.min_rise_m} m and held {cfg.hold_s} s",
-        )
-    else:
-        failure, msg = None, f"picked {expect!r}"
-    exp_fail = rec.get("expected_failure")
-    success = failure is None if expect is not None else (failure == exp_fail and not closed)
-    rec.update(failure=failure, failure_message=msg, success=bool(success))
-    return data
-
-
-def _mask_iou(pred: np.ndarray, sc, name: str) -> float | None:
-    iid = next(i for i, n in sc.id_to_name.items() if n == name)
-    inter = union = 0
-    for k, v in enumerate(sc.capture.views):
-        gt = sc.masks[v.name] == iid
-        inter += int(np.sum(pred[k] & gt))
-        union += int(np.sum(pred[k] | gt))
-    return None if union == 0 else inter / union
+    timings["execution"] = execution + time.perf_counter() - t0
+    return PickPart(
+        gripper_closed=closed,
+        pick={
+            "success": res.success,
+            "stage": res.stage,
+            "reason": res.reason,
+            "message": res.message,
+            "grasp_mode": None if res.plan is None else res.plan.source,
+            "opening_m": res.gripper_opening_m,
+            "object_detected": res.object_detected,
+        },
+        lifted_object=lifted[0] if lifted else None,
+        held=held,
+        errors=errors,
+    )

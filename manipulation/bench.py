@@ -7,7 +7,6 @@ in ``scenes/robots``; manipulation does not import sim) and ``pin_vs_mujoco``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from pathlib import Path
@@ -239,36 +238,3 @@ def pin_vs_mujoco(
             worst[f"{tag}_jac"] = max(worst[f"{tag}_jac"], float(np.abs(J_o - J_mj).max()))
     worst["n"] = n
     return worst
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--n-closed-form", type=int, default=10_000)
-    parser.add_argument("--n-mink", type=int, default=1_000)
-    parser.add_argument("--n-unreachable", type=int, default=50)
-    parser.add_argument("--n-pin", type=int, default=1_000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--skip-mink", action="store_true")
-
-
-def _print(title: str, values: dict[str, float]) -> None:
-    print(f"[{title}]")
-    for key, value in values.items():
-        print(f"  {key:34s} {value:.6g}" if isinstance(value, float) else f"  {key:34s} {value}")
-
-
-def run(args: argparse.Namespace) -> int:
-    rng = np.random.default_rng(args.seed)
-    _print("closed-form IK (own, manipulation.ik)", bench_closed_form(args.n_closed_form, rng))
-    if not args.skip_mink:
-        _print(
-            "mink DiffIK (arm + gripper + table MJCF)",
-            bench_mink(args.n_mink, args.n_unreachable, rng),
-        )
-    _print("pinocchio vs MuJoCo, DH vs MuJoCo (flange site)", pin_vs_mujoco(args.n_pin, rng))
-    return 0
-
-
-if __name__ == "__main__":
-    p = argparse.ArgumentParser(prog="bench-ik")
-    add_arguments(p)
-    raise SystemExit(run(p.parse_args()))

@@ -1,4 +1,4 @@
-"""``triangulang bench``: many episodes per perception mode, paired, in worker processes.
+"""Many episodes per perception mode, paired, in worker processes (``triangulang bench``).
 
 ``--episodes FILE`` runs an episode file; ``--n N --seed S`` generates N random held-out
 episodes (``sim.episodes.generate``; written to OUT/episodes.yaml). Every (perception, geometry)
@@ -18,39 +18,12 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 _WORKER: dict = {}
 
 
-def add_arguments(parser) -> None:
-    from sim.episodes.generate import HELD_OUT_SEED, TYPES
-    from sim.episodes.modes import GEOMETRIES, MODES
-    from sim.episodes.rig import RIGS
-
-    src = parser.add_mutually_exclusive_group(required=True)
-    src.add_argument("--episodes", type=Path, help="episode file (YAML)")
-    src.add_argument("--n", type=int, help="number of random held-out episodes")
-    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED, help="first scene seed (--n)")
-    parser.add_argument("--types", default=",".join(TYPES), help="command types for --n")
-    parser.add_argument(
-        "--phrasing",
-        choices=("train", "val"),
-        default="train",
-        help="command words: train vocabulary, or val (held-out synonyms)",
-    )
-    parser.add_argument("--perception", nargs="+", default=["trianguLang"], choices=MODES)
-    parser.add_argument("--geometry", nargs="+", default=["calibrated"], choices=GEOMETRIES)
-    parser.add_argument("--rig", default="fixed", choices=RIGS)
-    parser.add_argument("--workers", type=int, default=1, help="worker processes")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads per worker")
-    parser.add_argument("--resume", action="store_true", help="skip finished episodes")
-    parser.add_argument("--reports", action="store_true", help="also write per-episode folders")
-    parser.add_argument("--hold-s", type=float, default=1.0, help="ground-truth hold check [s]")
-    parser.add_argument("--checkpoints", default=None, help="checkpoint folder (default: shipped)")
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
-
-
-def _init_worker(threads: int) -> None:
+def init_worker(threads: int) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     import torch
@@ -58,7 +31,7 @@ def _init_worker(threads: int) -> None:
     torch.set_num_threads(max(1, threads))
 
 
-def _job(job: tuple) -> dict:
+def run_job(job: tuple) -> dict:
     """Run one (mode, geometry, episode) job in this process; never raises."""
     import traceback
 
@@ -93,7 +66,7 @@ def _job(job: tuple) -> dict:
     return rec
 
 
-def _read_done(path: Path) -> list[dict]:
+def read_done(path: Path) -> list[dict]:
     """Complete records of an episodes.jsonl; a torn last line (killed run) is cut off."""
     if not path.exists():
         return []
@@ -108,7 +81,7 @@ def _read_done(path: Path) -> list[dict]:
     return good
 
 
-def _append(f, rec: dict) -> None:
+def append_record(f, rec: dict) -> None:
     from sim.jsonio import json_default
 
     f.write(json.dumps(rec, default=json_default) + "\n")  # one write per record
@@ -116,82 +89,86 @@ def _append(f, rec: dict) -> None:
     os.fsync(f.fileno())
 
 
-def _specs(args):
+def bench_specs(episodes: Path | None, out: Path, resume: bool, n: int | None, seed: int,
+                types: tuple[str, ...], phrasing: str):  # fmt: skip
+    """The episodes to run: an episode file, or ``n`` generated ones (written to
+    out/episodes.yaml, and read back from there on ``resume``). Returns (specs, seconds spent
+    generating or None)."""
     from sim.episodes.generate import generate_episodes, write_episodes
     from sim.episodes.spec import load_episodes
 
-    if args.episodes is not None:
-        return load_episodes(args.episodes)
-    ep_file = args.out / "episodes.yaml"
-    if args.resume and ep_file.exists():
-        return load_episodes(ep_file)
-    types = tuple(t.strip() for t in args.types.split(",") if t.strip())
+    if episodes is not None:
+        return load_episodes(episodes), None
+    ep_file = out / "episodes.yaml"
+    if resume and ep_file.exists():
+        return load_episodes(ep_file), None
     t0 = time.perf_counter()
-    specs = generate_episodes(args.n, args.seed, types, args.phrasing)
+    specs = generate_episodes(n, seed, types, phrasing)
     write_episodes(ep_file, specs)
-    print(f"generated {len(specs)} episodes in {time.perf_counter() - t0:.1f} s -> {ep_file}")
-    return specs
+    return specs, time.perf_counter() - t0
 
 
-def run(args) -> int:
+class BenchRun(NamedTuple):
+    """records: every record (earlier ones on resume, then the new ones); doc: summary.json;
+    plots: the plot files; counts: (episodes, combinations, jobs run)."""
+
+    records: list
+    doc: dict
+    plots: list
+    counts: tuple[int, int, int]
+
+
+def run_bench(specs, perception, geometries, rig: str, hold_s: float, reports: bool,
+              checkpoints, workers: int, threads: int, resume: bool, out: Path, source: str,
+              progress: bool = True) -> BenchRun:  # fmt: skip
+    """Run every (perception, geometry) combination on the same episodes (the oracle once:
+    the truth needs no geometry) on ``workers`` processes, appending each record to
+    out/episodes.jsonl as it finishes; then write summary.json, summary.md and the plots."""
     from tqdm import tqdm
 
-    from sim.episodes.perception_modes import ModeSpec, PerceptionModeError, build_mode
-    from sim.episodes.spec import EpisodeSpecError
     from sim.episodes.summary import markdown, summarize, variant, write_plots
 
-    if args.workers < 1 or (args.n is not None and args.n < 1):
-        raise SystemExit("--workers and --n must be >= 1")
-    args.out.mkdir(parents=True, exist_ok=True)
-    try:
-        for m in args.perception:  # fail fast on a missing checkpoint, before any episode
-            if m != "oracle" and m != "trianguLang":
-                ModeSpec(m, args.geometry[0], args.checkpoints)
-                build_mode(ModeSpec(m, args.geometry[0], args.checkpoints))
-        specs = _specs(args)
-    except (PerceptionModeError, EpisodeSpecError) as e:
-        print(f"error: {e}")
-        return 2
-    jsonl = args.out / "episodes.jsonl"
-    done_recs = _read_done(jsonl) if args.resume else []
-    if not args.resume:
+    out.mkdir(parents=True, exist_ok=True)
+    jsonl = out / "episodes.jsonl"
+    done_recs = read_done(jsonl) if resume else []
+    if not resume:
         jsonl.write_text("")
     done = {(r.get("variant"), r.get("id")) for r in done_recs}
-    cfg_kw = {"rig": args.rig, "hold_s": args.hold_s, "report": args.reports}
+    cfg_kw = {"rig": rig, "hold_s": hold_s, "report": reports}
+    combos = [(m, g) for m, g in itertools.product(perception, geometries)
+              if m != "oracle" or g == geometries[0]]  # fmt: skip
     jobs = []
-    combos = [
-        (m, g)
-        for m, g in itertools.product(args.perception, args.geometry)
-        if m != "oracle" or g == args.geometry[0]
-    ]  # the truth needs no geometry: once
     for m, g in combos:
-        v = variant({"mode": m, "geometry": g, "rig": args.rig})
+        v = variant({"mode": m, "geometry": g, "rig": rig})
         for s in specs:
             if (v, s.id) not in done:
-                out = args.out / "episodes" / v.replace("/", "_") / s.id if args.reports else None
-                jobs.append((m, g, args.checkpoints, s, cfg_kw, out))
+                ep_out = out / "episodes" / v.replace("/", "_") / s.id if reports else None
+                jobs.append((m, g, checkpoints, s, cfg_kw, ep_out))
     total = len(specs) * len(combos)
     print(
         f"bench: {len(specs)} episodes x {len(combos)} mode(s), "
-        f"{len(jobs)} to run ({total - len(jobs)} done), {args.workers} worker(s)"
+        f"{len(jobs)} to run ({total - len(jobs)} done), {workers} worker(s)"
     )
     t0 = time.perf_counter()
     records = list(done_recs)
-    with open(jsonl, "a") as f, tqdm(total=total, initial=total - len(jobs), unit="ep") as bar:
-        if args.workers == 1:
-            _init_worker(args.threads)
-            results = map(_job, jobs)
+    with (
+        open(jsonl, "a") as f,
+        tqdm(total=total, initial=total - len(jobs), unit="ep", disable=not progress) as bar,
+    ):
+        if workers == 1:
+            init_worker(threads)
+            results = map(run_job, jobs)
             pool = None
         else:
             import multiprocessing as mp
 
-            os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
-            pool = mp.get_context("spawn").Pool(args.workers, _init_worker, (args.threads,))
-            results = pool.imap_unordered(_job, jobs, chunksize=1)
+            os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+            pool = mp.get_context("spawn").Pool(workers, init_worker, (threads,))
+            results = pool.imap_unordered(run_job, jobs, chunksize=1)
         try:
             for rec in results:
                 rec["variant"] = variant(rec)
-                _append(f, rec)
+                append_record(f, rec)
                 records.append(rec)
                 bar.update(1)
                 bar.set_postfix(ok=sum(bool(r.get("success")) for r in records))
@@ -200,21 +177,9 @@ def run(args) -> int:
                 pool.close()
                 pool.join()
     wall = time.perf_counter() - t0
-    doc = summarize(
-        records,
-        {
-            "wall_s": wall,
-            "workers": args.workers,
-            "rig": args.rig,
-            "episode_source": str(args.episodes or f"random n={args.n} seed={args.seed}"),
-        },
-    )
-    (args.out / "summary.json").write_text(json.dumps(doc, indent=1))
-    (args.out / "summary.md").write_text(markdown(doc))
-    plots = write_plots(args.out, records, doc)
-    print(markdown(doc))
-    print(
-        f"wrote {jsonl}, {args.out / 'summary.json'}, {args.out / 'summary.md'}, "
-        + ", ".join(str(p) for p in plots)
-    )
-    return 0
+    doc = summarize(records, {"wall_s": wall, "workers": workers, "rig": rig,
+                              "episode_source": source})  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(doc, indent=1))
+    (out / "summary.md").write_text(markdown(doc))
+    plots = write_plots(out, records, doc)
+    return BenchRun(records, doc, plots, (len(specs), len(combos), len(jobs)))

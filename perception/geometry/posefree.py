@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import perception.geometry.features as ft
 from perception.capture import Capture
-from perception.geometry import features as ft
 from perception.geometry.base import (
     GeometryError,
     GeometryProvider,

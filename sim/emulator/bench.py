@@ -1,4 +1,4 @@
-"""``triangulang bench-emulator``: RTDE timing and ur_rtde move accuracy against the emulator.
+"""RTDE timing and ur_rtde move accuracy against the emulator (``triangulang bench-emulator``).
 
 Measured, never assumed: (1) inter-arrival jitter of 500 Hz RTDE data packages seen by a
 plain socket client while the arm moves (plus the controller loop's own period jitter);
@@ -7,7 +7,6 @@ plain socket client while the arm moves (plus the controller loop's own period j
 
 from __future__ import annotations
 
-import argparse
 import socket
 import struct
 import threading
@@ -16,14 +15,6 @@ import time
 import numpy as np
 
 from sim.emulator import protocol as p
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--host", default="127.0.0.12", help="loopback alias for the emulator")
-    parser.add_argument("--arm", choices=("kinematic", "mujoco"), default="kinematic")
-    parser.add_argument("--seconds", type=float, default=5.0, help="timing window [s]")
-    parser.add_argument("--moves", type=int, default=10, help="moves of each kind")
-    parser.add_argument("--seed", type=int, default=0)
 
 
 def _stream_arrivals(host: str, seconds: float, rate_hz: float) -> np.ndarray:
@@ -84,16 +75,19 @@ def _move_errors(c, r, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np
     return np.array(ej), np.array(el)
 
 
-def run(args: argparse.Namespace) -> int:
+def measure_emulator(host: str, arm: str, seconds: float, moves: int, seed: int) -> dict:
+    """Start an emulator on ``host`` and measure it through the real ur_rtde client: RTDE
+    client arrivals and controller loop jitter [ms] (``_jitter_ms`` dicts), the measured rate
+    [Hz], and the final moveJ joint errors [rad] / moveL TCP errors [m] of ``moves`` moves."""
     import rtde_control
     import rtde_receive
 
     from sim.emulator.process import EmulatorProcess
 
     rate = 500.0
-    with EmulatorProcess(args.host, arm=args.arm) as emu:
-        r = rtde_receive.RTDEReceiveInterface(args.host)
-        c = rtde_control.RTDEControlInterface(args.host)
+    with EmulatorProcess(host, arm=arm) as emu:
+        r = rtde_receive.RTDEReceiveInterface(host)
+        c = rtde_control.RTDEControlInterface(host)
         try:
             c.setTcp([0, 0, 0.16, 0, 0, 0])
             stop = threading.Event()
@@ -101,35 +95,17 @@ def run(args: argparse.Namespace) -> int:
                 target=_keep_moving, args=(c, np.array(r.getActualQ()), stop), daemon=True
             )
             mover.start()
-            arrivals = _stream_arrivals(args.host, args.seconds, rate)
-            ticks = np.array(emu.state(ticks=int(args.seconds * rate))["tick_times_s"])
+            arrivals = _stream_arrivals(host, seconds, rate)
+            ticks = np.array(emu.state(ticks=int(seconds * rate))["tick_times_s"])
             stop.set()
             mover.join(timeout=10.0)
             client = _jitter_ms(arrivals, 1.0 / rate)
             loop = _jitter_ms(ticks, 1.0 / rate)
             rate_meas = (arrivals.size - 1) / (arrivals[-1] - arrivals[0])
-            ej, el = _move_errors(c, r, args.moves, np.random.default_rng(args.seed))
+            ej, el = _move_errors(c, r, moves, np.random.default_rng(seed))
         finally:
             c.stopScript()
             c.disconnect()
             r.disconnect()
-    print(f"emulator bench ({args.arm} arm, arm moving during timing, {args.seconds:.0f} s)")
-    print(
-        f"RTDE client arrivals: {rate_meas:.1f} Hz over {client['n']:.0f} intervals; "
-        f"|interval - 2 ms| median {client['median']:.3f} ms, p95 {client['p95']:.3f} ms, "
-        f"max {client['max']:.2f} ms"
-    )
-    print(
-        f"controller loop period: |dt - 2 ms| median {loop['median']:.3f} ms, "
-        f"p95 {loop['p95']:.3f} ms, max {loop['max']:.2f} ms"
-    )
-    print(
-        f"moveJ x{ej.size}: max joint error median {np.median(ej):.2e} rad, max {ej.max():.2e} rad"
-    )
-    print(
-        f"moveL x{el.size}: TCP position error median {np.median(el) * 1e3:.4f} mm, "
-        f"max {el.max() * 1e3:.4f} mm"
-    )
-    ok = client["median"] <= 2.0 and el.max() < 1e-3
-    print("targets (median jitter <= 2 ms, moves within 1 mm):", "met" if ok else "NOT met")
-    return 0 if ok else 1
+    return {"client": client, "loop": loop, "rate_hz": float(rate_meas), "movej_err_rad": ej,
+            "movel_err_m": el}  # fmt: skip

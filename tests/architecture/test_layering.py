@@ -90,3 +90,33 @@ def test_a_wrong_way_import_is_caught(tmp_path):
     assert any("perception.result -> sim.world" in b for b in bad)
     assert any("manipulation.pick -> sim.backend" in b for b in bad)
     assert not any(b.startswith("sim.episode ") for b in bad)  # sim may import perception
+
+
+def test_every_command_is_a_thin_cli_module():
+    """The rule for commands (sim/cli/__init__.py): each subcommand is a module of a ``cli``
+    package in its layer, with add_arguments and run, and defines no library code beside them
+    (no public functions or classes but those two)."""
+    import importlib
+    import inspect
+
+    from sim.cli import SUBCOMMANDS
+
+    for name, (module, _) in SUBCOMMANDS.items():
+        parts = module.split(".")
+        assert parts[-2] == "cli" and parts[0] in PACKAGES, (name, module)
+        mod = importlib.import_module(module)
+        own = {
+            n
+            for n, obj in vars(mod).items()
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == module
+        }
+        assert {"add_arguments", "run"} <= own, (name, own)
+        public = {n for n in own if not n.startswith("_")} - {
+            "add_arguments",
+            "run",
+            "build_localizer",
+            "connect",
+            "interactive",
+            "confirm",
+        }  # robot: the seams its tests replace
+        assert not public, (name, sorted(public))

@@ -7,14 +7,16 @@ import math
 
 import numpy as np
 
-from manipulation import calibrate_cli, robot_cli
 from manipulation.calibration import HandEyeCalibration
+from manipulation.calibration_shots import save_shots
 from manipulation.charuco import (
     BoardNotFoundError,
     CharucoBoardSpec,
     detect_board,
     render_board_view,
 )
+from manipulation.cli import calibrate as calibrate_cli
+from manipulation.cli import robot as robot_cli
 from manipulation.kinematics import fk_flange, home_q_rad
 from manipulation.transforms import invert_T, make_T, pose_error, rot_x, rot_z
 
@@ -62,7 +64,7 @@ def _args(tmp_path, *extra):
 
 def test_recorded_shots_give_the_mount(tmp_path, capsys):
     qs, imgs = shots(8)
-    calibrate_cli.save_shots(tmp_path / "shots", imgs, qs)
+    save_shots(tmp_path / "shots", imgs, qs)
     (tmp_path / "k.json").write_text(json.dumps({"K": K.tolist(), "image_size": [640, 480]}))
     rc = calibrate_cli.run(
         _args(
@@ -147,7 +149,7 @@ def test_robot_driven_shots_are_confirmed_recorded_and_solved(tmp_path, monkeypa
             pass
 
     backend = ExactBackend()
-    monkeypatch.setattr(robot_cli, "_connect", lambda host: backend)
+    monkeypatch.setattr(robot_cli, "connect", lambda host: backend)
     monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
     monkeypatch.setattr("builtins.input", lambda prompt: "yes")
     monkeypatch.setattr("time.sleep", lambda s: None)

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from manipulation import robot_cli
 from manipulation.calibration import HandEyeCalibration
+from manipulation.cli import robot as robot_cli
 from perception.capture import Capture
 from perception.result import Instance, LocateResult
 from sim.episodes.grounding import understand_command
@@ -102,7 +102,7 @@ def _no_robot(host):
 def test_dry_run_prints_the_plan_saves_a_picture_and_moves_nothing(scene, monkeypatch, capsys):
     root, _, mug = scene
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
     rc = robot_cli.run(_args(root, "--capture", str(root / "cap")))
     out = capsys.readouterr().out
     assert rc == robot_cli.EXIT_OK, out
@@ -124,7 +124,7 @@ def test_camera_frame_result_is_mapped_through_the_calibration(scene, monkeypatc
     loc = TruthLocalizer(lambda c: "cam:front")
     loc._truth = cap.views
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: loc)
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
     rc = robot_cli.run(
         _args(root, "--capture", str(root / "bare"), "--calibration", str(root / "left.json"))
     )
@@ -137,7 +137,7 @@ def test_camera_frame_result_is_mapped_through_the_calibration(scene, monkeypatc
 
 def test_execute_without_a_terminal_refuses_before_anything(scene, monkeypatch, capsys):
     root, _, _ = scene
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: pytest.fail("no perception"))
     monkeypatch.setattr("sys.stdin", io.StringIO("yes\n"))  # piped 'yes' is not a confirmation
     rc = robot_cli.run(_args(root, "--capture", str(root / "cap"), "--execute"))
@@ -198,7 +198,7 @@ def _fast_config(init):
 
 def test_bad_inputs_refuse_with_a_message(scene, monkeypatch, capsys):
     root, _, _ = scene
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
     rc = robot_cli.run(_args(root, "--capture", str(root / "missing")))
     assert rc == robot_cli.EXIT_REFUSED and "does not exist" in capsys.readouterr().out
     rc = robot_cli.run(_args(root, "--scan", "poses.json"))
@@ -221,8 +221,8 @@ def test_apply_calibrations_fills_poses_and_intrinsics(scene):
 def test_cli_registers_the_subcommands():
     from sim.cli import SUBCOMMANDS
 
-    assert SUBCOMMANDS["robot"][0] == "manipulation.robot_cli"
-    assert SUBCOMMANDS["calib-sim"][0] == "sim.calib_sim"
+    assert SUBCOMMANDS["robot"][0] == "manipulation.cli.robot"
+    assert SUBCOMMANDS["calib-sim"][0] == "sim.cli.calib_sim"
 
 
 def test_execute_with_a_wrist_scan_picks_on_a_backend(tmp_path, monkeypatch, capsys):
@@ -265,7 +265,7 @@ def test_execute_with_a_wrist_scan_picks_on_a_backend(tmp_path, monkeypatch, cap
 
         backend = SimBackend(world)
         backend.connect()
-        monkeypatch.setattr(robot_cli, "_connect", lambda host: backend)
+        monkeypatch.setattr(robot_cli, "connect", lambda host: backend)
         monkeypatch.setattr(robot_cli, "build_localizer", lambda g: ScanLocalizer())
         monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
         answers = []
@@ -339,7 +339,7 @@ def test_opencv_cameras_are_posed_by_their_calibration(scene, monkeypatch, capsy
             return super().locate(capture, text)
 
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: Fixed())
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
     args = _args(
         root, "--cameras", *(f"{v.name}={root / f'seq_{v.name}' / 'f_%03d.png'}" for v in cap)
     )
@@ -360,7 +360,7 @@ def test_a_command_not_understood_connects_to_nothing_and_moves_nothing(
 ):
     root, _, _ = scene
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
-    monkeypatch.setattr(robot_cli, "_connect", _no_robot)  # a scan would connect first
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)  # a scan would connect first
     monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
     monkeypatch.setattr("builtins.input", lambda prompt: pytest.fail("nothing to confirm"))
     (tmp_path / "poses.json").write_text(json.dumps([[0.0] * 6]))

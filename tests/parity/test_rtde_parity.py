@@ -27,7 +27,7 @@ def test_config_validation_and_cli_entry():
         ParityConfig(grasp_tol_m=0.0)
     with pytest.raises(ValueError, match="hold_s"):
         ParityConfig(hold_s=math.nan)
-    assert cli.SUBCOMMANDS["rtde-parity"][0] == "sim.rtde_parity"
+    assert cli.SUBCOMMANDS["rtde-parity"][0] == "sim.cli.rtde_parity"
 
 
 @pytest.mark.slow

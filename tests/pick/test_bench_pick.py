@@ -6,6 +6,7 @@ import pytest
 
 from sim import bench_pick
 from sim.cli import SUBCOMMANDS
+from sim.cli import bench_pick as bench_pick_cli
 
 
 def _rec(cls, ok, mode, err_m, moved=0.0, reason=None):
@@ -16,9 +17,9 @@ def _rec(cls, ok, mode, err_m, moved=0.0, reason=None):
 
 
 def test_cli_entry_and_arguments():
-    assert SUBCOMMANDS["bench-pick"][0] == "sim.bench_pick"
+    assert SUBCOMMANDS["bench-pick"][0] == "sim.cli.bench_pick"
     p = argparse.ArgumentParser()
-    bench_pick.add_arguments(p)
+    bench_pick_cli.add_arguments(p)
     a = p.parse_args(["--n", "3", "--seed", "7", "--workers", "2", "--noise-mm", "2"])
     assert (a.n, a.seed, a.workers, a.noise_mm, a.input, a.no_obstacles) == (
         3,

@@ -8,8 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from sim import datagen, render_cli
+from sim import datagen
 from sim.cameras import unproject
+from sim.cli import render as render_cli
 
 
 def _gen(out, **kw):
@@ -84,7 +85,7 @@ def test_render_command_writes_capture_and_sheet(tmp_path):
 
 @pytest.mark.slow
 def test_bench_sim_reports_measurements(tmp_path):
-    from sim import bench_sim
+    from sim.cli import bench_sim
 
     out = tmp_path / "bench.json"
     rc = bench_sim.run(argparse.Namespace(scene=None, json=str(out), seconds=0.2))

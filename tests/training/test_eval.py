@@ -143,7 +143,7 @@ def test_default_only_evaluates_just_the_shipped_default(synth_data, tmp_path):
     import argparse
     import json
 
-    from perception.training import eval as ev_mod
+    from perception.training.cli import eval_perception as ev_mod
 
     ap = argparse.ArgumentParser()
     ev_mod.add_arguments(ap)

@@ -12,27 +12,6 @@ from pathlib import Path
 import numpy as np
 
 
-def contact_sheet(views, masks: dict[str, np.ndarray]) -> np.ndarray:
-    """(3H, N*W, 3) uint8: RGB on top, depth (near bright) in the middle, instances below."""
-    import matplotlib
-
-    cmap = matplotlib.colormaps["tab20"]
-    rows = [[], [], []]
-    for v in views:
-        h, w = v.rgb.shape[:2]
-        rows[0].append(v.rgb)
-        d = v.depth_m
-        valid = d > 0
-        lo, hi = np.percentile(d[valid], [1, 99]) if valid.any() else (0.0, 1.0)
-        g = np.where(valid, 1.0 - np.clip((d - lo) / max(hi - lo, 1e-6), 0, 1), 0.0)
-        rows[1].append((np.repeat(g[..., None], 3, 2) * 255).astype(np.uint8))
-        m = masks[v.name]
-        col = (cmap((m % 20) / 19.0)[..., :3] * 255).astype(np.uint8)
-        col[m == 0] = 0
-        rows[2].append(col)
-    return np.concatenate([np.concatenate(r, 1) for r in rows], 0)
-
-
 def add_arguments(parser) -> None:
     parser.add_argument("--scene", default=None, help="scene file (default scenes/tabletop.yaml)")
     parser.add_argument("--seed", type=int, default=None, help="seed for sampled objects")
@@ -45,6 +24,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import cv2
 
+    from sim.cameras import contact_sheet
     from sim.world import World
 
     out = Path(args.out)

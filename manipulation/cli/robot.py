@@ -15,14 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from manipulation.calibration import CalibrationError
-from manipulation.kinematics import fk
 from manipulation.robot_io import (
     PipelineError,
     apply_calibrations,
@@ -31,6 +29,7 @@ from manipulation.robot_io import (
     split_source,
     to_base_frame,
 )
+from manipulation.robot_plan import describe_plan, plan_pick, real_pick_config
 from perception.capture import Capture, CaptureError
 from perception.language import describe
 
@@ -87,80 +86,6 @@ def _parse_q(text: str) -> np.ndarray:
     if q.shape != (6,) or not np.all(np.isfinite(q)):
         raise PipelineError(f"--q-start {text!r}: need 6 finite joint angles [rad]")
     return q
-
-
-# ---- planning --------------------------------------------------------------------------------
-
-
-def real_pick_config():
-    """The real-robot pick settings: the RTDE backend's conservative envelope and caps."""
-    from manipulation.backends.rtde import conservative_safety  # light: ur_rtde loads on connect
-    from manipulation.pick import PickConfig
-
-    s = conservative_safety()
-    return PickConfig(
-        safety=s,
-        joint_speed_rad_s=min(s.joint_max_speed_rad_s),
-        joint_accel_rad_s2=min(s.joint_max_accel_rad_s2),
-        approach_speed_m_s=0.05,
-        linear_accel_m_s2=0.25,
-        transit_speed_m_s=s.max_tcp_speed_m_s,  # the straight descent from the transit pose
-    )
-
-
-def plan_pick(p_base: np.ndarray, extent_m, class_hint: str | None, q_start: np.ndarray, config):
-    """(GraspPlan, [(stage, command)], trajectories): the checked pick from q_start."""
-    from manipulation.motion import expand_commands
-    from manipulation.pick import checked_pick_commands, plan_grasp
-
-    plan = plan_grasp(p_base, q_start, extent_m=extent_m, class_hint=class_hint, config=config)
-    staged = checked_pick_commands(plan, q_start, config)  # the exact list pick() sends
-    cmds = [c for _, c in staged]
-    trajs = expand_commands(cmds, q_start, config.safety.T_flange_tcp, 0.008, config.safety.limits)
-    return plan, staged, trajs
-
-
-def describe_plan(p_base, plan, cmds, trajs, q_start, config) -> list[str]:
-    """Printable lines: target, grasp, then per (stage, command): caps, TCP travel, joints."""
-    from manipulation.motion import GripperMove, JointMove, LinearMove
-
-    T_ft = config.safety.T_flange_tcp
-    tcp0 = fk(q_start, T_ft)[:3, 3]
-    lines = [
-        f"target (base frame): x={p_base[0]:+.4f} y={p_base[1]:+.4f} z={p_base[2]:+.4f} m",
-        f"grasp: {plan.source}, yaw {math.degrees(plan.yaw_rad):+.1f} deg, opening "
-        f"{plan.opening_m * 1000:.1f} mm, object width {plan.width_m * 1000:.1f} mm",
-        f"start TCP: {np.round(tcp0, 4).tolist()} m; q_start [deg]: "
-        f"{np.round(np.degrees(q_start), 1).tolist()}",
-    ]
-    q, total = q_start, 0.0
-    for i, ((stage, c), t) in enumerate(zip(cmds, trajs, strict=True)):
-        i = f"{i}. {stage:<8}"
-        if isinstance(c, GripperMove):
-            lines.append(f"{i} gripper -> {c.opening_m * 1000:.1f} mm (force {c.force_n:.0f} N)")
-            continue
-        p_a, p_b = fk(q, T_ft)[:3, 3], fk(t.q_rad[-1], T_ft)[:3, 3]
-        path = float(np.linalg.norm(np.diff(fk(t.q_rad, T_ft)[:, :3, 3], axis=0), axis=1).sum())
-        total += t.duration_s
-        if isinstance(c, JointMove):
-            head = f"{i} moveJ speed {c.speed_rad_s:.3f} rad/s accel {c.accel_rad_s2:.3f} rad/s2"
-            goal = f"joint goal [deg] {np.round(np.degrees(c.q_goal_rad), 2).tolist()}"
-        else:
-            assert isinstance(c, LinearMove)
-            head = f"{i} moveL speed {c.speed_m_s:.3f} m/s accel {c.accel_m_s2:.3f} m/s2"
-            goal = f"joint goal [deg] {np.round(np.degrees(t.q_rad[-1]), 2).tolist()}"
-        lines.append(
-            f"{head}; TCP {np.round(p_a, 3).tolist()} -> {np.round(p_b, 3).tolist()} m, "
-            f"straight {np.linalg.norm(p_b - p_a):.3f} m, path {path:.3f} m, "
-            f"{t.duration_s:.1f} s"
-        )
-        lines.append(f"   {goal}")
-        q = t.q_rad[-1]
-    lines.append(
-        f"estimated motion time {total:.1f} s; safety: all commands and sampled "
-        f"trajectories inside the envelope (TCP <= {config.safety.max_tcp_speed_m_s} m/s)"
-    )
-    return lines
 
 
 # ---- confirmation and execution --------------------------------------------------------------
@@ -223,7 +148,7 @@ def _scan_capture(args, cals, backend) -> Capture:
         return wrist_scan(backend, poses, cam, cal, safety=real_pick_config().safety)
 
 
-def _connect(host: str):
+def connect(host: str):
     """RTDEBackend with the Robotiq 2F-85 on the same controller (URCap socket), connected."""
     from manipulation.backends.gripper_robotiq import RobotiqConfig, RobotiqGripper
     from manipulation.backends.rtde import RTDEBackend, RTDEConfig
@@ -267,7 +192,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
         cals = load_calibrations(args.calibration)
         config = real_pick_config()
         if args.scan:
-            backend = _connect(args.host)
+            backend = connect(args.host)
             tcp = np.asarray(backend.get_state().T_base_tcp)[:3, 3]
             if not confirm(tcp, args.host, f"wrist scan {args.scan} starting from the TCP at"):
                 return EXIT_REFUSED
@@ -327,7 +252,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
             print("DRY RUN: nothing moved (add --execute to move the robot)")
             return EXIT_OK
         if backend is None:
-            backend = _connect(args.host)
+            backend = connect(args.host)
             q_now = np.asarray(backend.get_state().q_rad)
             if np.max(np.abs(q_now - q_start)) > 1e-6:  # plan again from where the arm really is
                 plan, cmds, trajs = plan_pick(p_base, extent, hint, q_now, config)

@@ -20,10 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from manipulation.calibration import CalibrationError, HandEyeCalibration, calibrate_from_images
+from manipulation.calibration_shots import load_shots, save_shots
 from manipulation.charuco import CharucoBoardSpec, calibrate_intrinsics, detect_board
-from manipulation.kinematics import fk_flange
-
-SHOTS_FILE = "shots.json"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--print-board", metavar="PNG", help="also write the board image")
 
 
-def board_from_args(args: argparse.Namespace) -> CharucoBoardSpec:
+def _board_from_args(args: argparse.Namespace) -> CharucoBoardSpec:
     try:
         sx, sy = (int(v) for v in args.squares.lower().split("x"))
     except ValueError as e:
@@ -55,75 +53,38 @@ def board_from_args(args: argparse.Namespace) -> CharucoBoardSpec:
     )
 
 
-def load_shots(folder: str | Path) -> tuple[list[np.ndarray], list[np.ndarray], dict]:
-    """(RGB images, T_base_flange per image, the shots.json document) of a shots folder."""
-    import cv2
-
-    root = Path(folder)
-    spec = root / SHOTS_FILE
-    if not spec.is_file():
-        raise CalibrationError(f"{root}: no {SHOTS_FILE} (robot poses of the shots)")
-    doc = json.loads(spec.read_text())
-    images = sorted(p for p in root.iterdir() if p.suffix.lower() in (".png", ".jpg"))
-    if "q_rad" in doc:
-        flanges = [fk_flange(np.asarray(q, float)) for q in doc["q_rad"]]
-    elif "T_base_flange" in doc:
-        flanges = [np.asarray(T, float) for T in doc["T_base_flange"]]
-    else:
-        raise CalibrationError(f"{spec}: needs 'q_rad' or 'T_base_flange'")
-    if len(flanges) != len(images):
-        raise CalibrationError(f"{root}: {len(images)} images but {len(flanges)} robot poses")
-    rgb = []
-    for p in images:
-        bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise CalibrationError(f"cannot read image {p}")
-        rgb.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-    return rgb, flanges, doc
-
-
-def save_shots(folder: str | Path, images: list[np.ndarray], q_rad: list[np.ndarray]) -> Path:
-    import cv2
-
-    root = Path(folder)
-    root.mkdir(parents=True, exist_ok=True)
-    for i, img in enumerate(images):
-        cv2.imwrite(str(root / f"shot_{i:03d}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    (root / SHOTS_FILE).write_text(json.dumps({"q_rad": [np.asarray(q).tolist() for q in q_rad]}))
-    return root
-
-
 def _drive(args, board) -> Path:
     """Move through --poses, take a frame at each, write the shots folder."""
-    from manipulation import robot_cli
+    from manipulation.cli import robot as robot_cli
     from manipulation.robot_io import live_camera, split_source
+    from manipulation.robot_plan import real_pick_config
     from manipulation.wrist_scan import collect_shots
 
     if not (args.poses and args.source):
         raise CalibrationError("robot-driven shots need --host, --poses and --source")
     poses = np.asarray(json.loads(Path(args.poses).read_text()), dtype=float)
     _, source = split_source(f"{args.camera}={args.source}")
-    backend = robot_cli._connect(args.host)
+    backend = robot_cli.connect(args.host)
     try:
         tcp = np.asarray(backend.get_state().T_base_tcp)[:3, 3]
         if not robot_cli.confirm(tcp, args.host, f"{len(poses)} calibration shots from the TCP at"):
             raise CalibrationError("not confirmed; nothing moved")
         cam = live_camera(args.camera, source, None)
         with cam:
-            shots = collect_shots(backend, poses, cam, safety=robot_cli.real_pick_config().safety)
+            shots = collect_shots(backend, poses, cam, safety=real_pick_config().safety)
     finally:
         backend.disconnect()
     return save_shots(args.shots_out, [s.frame.rgb for s in shots], [s.q_rad for s in shots])
 
 
 def run(args: argparse.Namespace) -> int:
-    from manipulation import robot_cli
     from manipulation.backends.base import BackendError
+    from manipulation.cli import robot as robot_cli
     from manipulation.safety import SafetyViolation
     from perception.cameras import CameraError, load_intrinsics
 
     try:
-        board = board_from_args(args)
+        board = _board_from_args(args)
         if args.print_board:
             import cv2
 
@@ -165,12 +126,12 @@ def run(args: argparse.Namespace) -> int:
     except BackendError as e:
         print(f"robot error: {e}")
         return 3
-    report(cal)
+    _report(cal)
     print(f"wrote {cal.save(args.out)}")
     return 0
 
 
-def report(cal: HandEyeCalibration) -> None:
+def _report(cal: HandEyeCalibration) -> None:
     """Print the per-method residuals and the chosen solution."""
     print(
         f"{cal.mode} calibration of {cal.camera!r} from {cal.n_views} shots "

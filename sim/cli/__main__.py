@@ -1,0 +1,5 @@
+"""``python -m sim.cli`` (and ``torchrun -m sim.cli train ...``): the ``triangulang`` command."""
+
+from sim.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,69 @@
+"""``triangulang bench``: many episodes per perception mode, paired, in worker processes
+(library: sim/bench.py, where the outputs are described)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_arguments(parser) -> None:
+    from sim.episodes.generate import HELD_OUT_SEED, TYPES
+    from sim.episodes.modes import GEOMETRIES, MODES
+    from sim.episodes.rig import RIGS
+
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--episodes", type=Path, help="episode file (YAML)")
+    src.add_argument("--n", type=int, help="number of random held-out episodes")
+    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED, help="first scene seed (--n)")
+    parser.add_argument("--types", default=",".join(TYPES), help="command types for --n")
+    parser.add_argument(
+        "--phrasing",
+        choices=("train", "val"),
+        default="train",
+        help="command words: train vocabulary, or val (held-out synonyms)",
+    )
+    parser.add_argument("--perception", nargs="+", default=["trianguLang"], choices=MODES)
+    parser.add_argument("--geometry", nargs="+", default=["calibrated"], choices=GEOMETRIES)
+    parser.add_argument("--rig", default="fixed", choices=RIGS)
+    parser.add_argument("--workers", type=int, default=1, help="worker processes")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads per worker")
+    parser.add_argument("--resume", action="store_true", help="skip finished episodes")
+    parser.add_argument("--reports", action="store_true", help="also write per-episode folders")
+    parser.add_argument("--hold-s", type=float, default=1.0, help="ground-truth hold check [s]")
+    parser.add_argument("--checkpoints", default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+
+
+def run(args) -> int:
+    from sim.bench import bench_specs, run_bench
+    from sim.episodes.perception_modes import ModeSpec, PerceptionModeError, build_mode
+    from sim.episodes.spec import EpisodeSpecError
+    from sim.episodes.summary import markdown
+
+    if args.workers < 1 or (args.n is not None and args.n < 1):
+        raise SystemExit("--workers and --n must be >= 1")
+    args.out.mkdir(parents=True, exist_ok=True)
+    types = tuple(t.strip() for t in args.types.split(",") if t.strip())
+    try:
+        for m in args.perception:  # fail fast on a missing checkpoint, before any episode
+            if m != "oracle" and m != "trianguLang":
+                ModeSpec(m, args.geometry[0], args.checkpoints)
+                build_mode(ModeSpec(m, args.geometry[0], args.checkpoints))
+        specs, gen_s = bench_specs(args.episodes, args.out, args.resume, args.n, args.seed,
+                                   types, args.phrasing)  # fmt: skip
+    except (PerceptionModeError, EpisodeSpecError) as e:
+        print(f"error: {e}")
+        return 2
+    if gen_s is not None:
+        print(f"generated {len(specs)} episodes in {gen_s:.1f} s -> {args.out / 'episodes.yaml'}")
+    source = str(args.episodes or f"random n={args.n} seed={args.seed}")
+    res = run_bench(specs, args.perception, args.geometry, args.rig, args.hold_s, args.reports,
+                    args.checkpoints, args.workers, args.threads, args.resume, args.out,
+                    source)  # fmt: skip
+    print(markdown(res.doc))
+    jsonl = args.out / "episodes.jsonl"
+    print(
+        f"wrote {jsonl}, {args.out / 'summary.json'}, {args.out / 'summary.md'}, "
+        + ", ".join(str(p) for p in res.plots)
+    )
+    return 0

@@ -1,0 +1,27 @@
+"""``triangulang datagen``: multi-view training shards (library: sim/datagen.py)."""
+
+from __future__ import annotations
+
+from sim.datagen import generate
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--scenes", type=int, required=True, help="number of scenes N")
+    parser.add_argument("--views", type=int, default=8, help="views per scene V")
+    parser.add_argument("--seed", type=int, default=0, help="scene i uses seed S + i")
+    parser.add_argument("--out", required=True, help="output folder (resumable)")
+    parser.add_argument(
+        "--scene",
+        default=None,
+        help="scene file with a `sample` block (default scenes/tabletop_random.yaml)",
+    )
+    parser.add_argument("--shard-size", type=int, default=100, help="scenes per shard")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes")
+
+
+def run(args) -> int:
+    paths = generate(
+        args.out, args.scenes, args.views, args.seed, args.scene, args.shard_size, args.workers
+    )
+    print(f"{len(paths)} shard(s) in {args.out}")
+    return 0

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from perception.language.parse import CommandParse
-from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
+from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance, LocateResult
 from perception.spatial.resolve import resolve
 from perception.spatial.selection import Candidates, SpatialConvention
 
@@ -100,3 +100,61 @@ def decide(
             )
             return Decision(AMBIGUOUS, msg, 0, None, "several similar-scoring instances")
     return Decision(FOUND, f"found {parse.text!r}", sel.index, sel.reference_index, sel.reason)
+
+
+def locate_result(
+    text: str,
+    parsed: CommandParse,
+    geo,
+    decision: Decision,
+    targets: list[Instance],
+    refs: list[Instance],
+    presence: float,
+    probs: np.ndarray,
+    labels: tuple[str, ...],
+    mask_threshold: float,
+    timings: dict,
+) -> LocateResult:
+    """The LocateResult of a decision: the chosen instance's per-view masks (probs (N, M, H, W)
+    at ``mask_threshold``), centroids, extent and class (its phrase's label for a generic
+    head), with every candidate; geo: the capture's SceneGeometry."""
+    N, (H, W) = geo.n_views, geo.hw
+    masks = np.zeros((N, H, W), bool)
+    pmaps = np.zeros((N, H, W), np.float32)
+    idx = decision.index
+    chosen = targets[idx] if idx is not None else None
+    view_scores = np.zeros(N)
+    c_view = chosen_view = chosen_class = None
+    if chosen is not None:
+        for v, q in chosen.members:
+            pmaps[v] = probs[v, q]
+            masks[v] = probs[v, q] > mask_threshold
+        view_scores = np.array(chosen.view_scores)
+        chosen_view = int(np.argmax(view_scores))
+        c_view = chosen.view_centroids_m[chosen_view]
+        chosen_class = labels[idx] if labels else parsed.target.head
+    return LocateResult(
+        text=text,
+        parsed=parsed,
+        substitutions=tuple(m for p in parsed.phrases for m in p.substitutions),
+        status=decision.status,
+        message=decision.message,
+        frame=geo.frame,
+        presence_prob=presence,
+        masks=masks,
+        probs=pmaps,
+        view_scores=view_scores,
+        centroid_m=None if chosen is None else chosen.center_m,
+        centroid_view_m=c_view,
+        per_view_centroids_m=(chosen.view_centroids_m if chosen else (None,) * N),
+        chosen_view=chosen_view,
+        extent_m=None if chosen is None else chosen.extent_m,
+        candidates=tuple(targets),
+        chosen_index=idx,
+        references=tuple(refs),
+        reference_index=decision.reference_index,
+        selection_reason=decision.reason,
+        view_names=geo.view_names,
+        timings_s=timings,
+        chosen_class=chosen_class,
+    )

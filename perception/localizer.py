@@ -11,14 +11,17 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from perception.backbones import build_backbone
+from perception.backbones.base import ImageFeatures
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
-from perception.decision import decide
+from perception.decision import decide, locate_result
 from perception.geometry import build_provider
+from perception.geometry.base import SceneGeometry
 from perception.instances import InstanceConfig, build_instances
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
@@ -32,6 +35,9 @@ from perception.proposals import Proposal, merge_proposals, split_components, sp
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
+
+if TYPE_CHECKING:
+    import torch
 
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
 DEFAULT_BACKBONE_CKPT = CHECKPOINT_DIR / "sim_backbone.pt"
@@ -84,16 +90,18 @@ class LocalizerConfig:
 
 @dataclass
 class _CaptureState:
+    """Everything text-independent of one capture (cached by content)."""
+
     key: str
-    geometry: object
-    image_feats: object
+    geometry: SceneGeometry
+    image_feats: ImageFeatures
     plane: Plane | None
     points_m: np.ndarray  # (N, H, W, 3) geometry points with NaN as 0 [m]
-    positions: object = None  # (1, N, L, 3) torch
-    position_valid: object = None
-    position_encoding: object = None
-    pixel_points: object = None  # (N, H, W, 3) torch [m], full resolution
-    pixel_valid: object = None
+    positions: torch.Tensor | None = None  # (1, N, L, 3) [m] token positions
+    position_valid: torch.Tensor | None = None  # (1, N, L) bool
+    position_encoding: torch.Tensor | None = None
+    pixel_points: torch.Tensor | None = None  # (N, H, W, 3) [m], full resolution
+    pixel_valid: torch.Tensor | None = None  # (N, H, W) bool
     timings_s: dict = field(default_factory=dict)
 
 
@@ -403,54 +411,8 @@ class Localizer:
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
         refs = ref_lists[0] if ref_lists else []
-        res = self._result(text, parsed, state, decision, targets, refs, presence, probs, timings)
-        if decision.index is not None:  # the chosen object's class (a generic head's, too)
-            res = dataclasses.replace(
-                res, chosen_class=labels[decision.index] if labels else parsed.target.head
-            )
+        res = locate_result(
+            text, parsed, state.geometry, decision, targets, refs, presence, probs, labels,
+            self.config.instances.mask_threshold, timings,
+        )  # fmt: skip
         return dataclasses.replace(res, proposal_probs=model_probs) if keep_proposals else res
-
-    def _result(
-        self, text, parsed, state, decision, targets, refs, presence, probs, timings
-    ) -> LocateResult:
-        geo = state.geometry
-        N, (H, W) = geo.n_views, geo.hw
-        masks = np.zeros((N, H, W), bool)
-        pmaps = np.zeros((N, H, W), np.float32)
-        idx = decision.index
-        chosen = targets[idx] if idx is not None else None
-        view_scores = np.zeros(N)
-        c_view = None
-        chosen_view = None
-        if chosen is not None:
-            for v, q in chosen.members:
-                pmaps[v] = probs[v, q]
-                masks[v] = probs[v, q] > self.config.instances.mask_threshold
-            view_scores = np.array(chosen.view_scores)
-            chosen_view = int(np.argmax(view_scores))
-            c_view = chosen.view_centroids_m[chosen_view]
-        subs = tuple(m for p in parsed.phrases for m in p.substitutions)
-        return LocateResult(
-            text=text,
-            parsed=parsed,
-            substitutions=subs,
-            status=decision.status,
-            message=decision.message,
-            frame=geo.frame,
-            presence_prob=presence,
-            masks=masks,
-            probs=pmaps,
-            view_scores=view_scores,
-            centroid_m=None if chosen is None else chosen.center_m,
-            centroid_view_m=c_view,
-            per_view_centroids_m=(chosen.view_centroids_m if chosen else (None,) * N),
-            chosen_view=chosen_view,
-            extent_m=None if chosen is None else chosen.extent_m,
-            candidates=tuple(targets),
-            chosen_index=idx,
-            references=tuple(refs),
-            reference_index=decision.reference_index,
-            selection_reason=decision.reason,
-            view_names=geo.view_names,
-            timings_s=timings,
-        )

@@ -22,6 +22,7 @@ import numpy as np
 from manipulation.calibration import CalibrationError, HandEyeCalibration, calibrate_from_images
 from manipulation.calibration_shots import load_shots, save_shots
 from manipulation.charuco import CharucoBoardSpec, calibrate_intrinsics, detect_board
+from manipulation.robot_session import confirm, connect, interactive
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,7 +56,6 @@ def _board_from_args(args: argparse.Namespace) -> CharucoBoardSpec:
 
 def _drive(args, board) -> Path:
     """Move through --poses, take a frame at each, write the shots folder."""
-    from manipulation.cli import robot as robot_cli
     from manipulation.robot_io import live_camera, split_source
     from manipulation.robot_plan import real_pick_config
     from manipulation.wrist_scan import collect_shots
@@ -64,10 +64,10 @@ def _drive(args, board) -> Path:
         raise CalibrationError("robot-driven shots need --host, --poses and --source")
     poses = np.asarray(json.loads(Path(args.poses).read_text()), dtype=float)
     _, source = split_source(f"{args.camera}={args.source}")
-    backend = robot_cli.connect(args.host)
+    backend = connect(args.host)
     try:
         tcp = np.asarray(backend.get_state().T_base_tcp)[:3, 3]
-        if not robot_cli.confirm(tcp, args.host, f"{len(poses)} calibration shots from the TCP at"):
+        if not confirm(tcp, args.host, f"{len(poses)} calibration shots from the TCP at"):
             raise CalibrationError("not confirmed; nothing moved")
         cam = live_camera(args.camera, source, None)
         with cam:
@@ -79,7 +79,6 @@ def _drive(args, board) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     from manipulation.backends.base import BackendError
-    from manipulation.cli import robot as robot_cli
     from manipulation.safety import SafetyViolation
     from perception.cameras import CameraError, load_intrinsics
 
@@ -93,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         if (args.shots is None) == (args.host is None):
             raise CalibrationError("give exactly one of --shots DIR or --host (robot-driven)")
         if args.host is not None:
-            if not args.execute or not robot_cli.interactive():
+            if not args.execute or not interactive():
                 print("REFUSED: robot-driven shots move the arm: need --execute on a terminal")
                 return 2
             folder = _drive(args, board)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +29,7 @@ from manipulation.robot_io import (
     to_base_frame,
 )
 from manipulation.robot_plan import describe_plan, plan_pick, real_pick_config
+from manipulation.robot_session import confirm, connect, interactive
 from perception.capture import Capture, CaptureError
 from perception.language import describe
 
@@ -91,36 +91,6 @@ def _parse_q(text: str) -> np.ndarray:
 # ---- confirmation and execution --------------------------------------------------------------
 
 
-def interactive(stdin=None) -> bool:
-    stdin = sys.stdin if stdin is None else stdin
-    try:
-        return stdin is not None and not stdin.closed and stdin.isatty()
-    except (AttributeError, ValueError):
-        return False
-
-
-def confirm(
-    p_base: np.ndarray, host: str, action: str = "pick at", stdin=None, input_fn=None
-) -> bool:
-    """Ask the operator, repeating the target; True only for an exact 'yes' typed on an
-    interactive terminal (no terminal, end of input or anything else refuses)."""
-    if not interactive(stdin):
-        print("REFUSED: --execute needs an interactive terminal to confirm; nothing moved")
-        return False
-    prompt = (
-        f"Move the UR10e at {host}: {action} x={p_base[0]:+.4f} y={p_base[1]:+.4f} "
-        f"z={p_base[2]:+.4f} m (base frame)? Type 'yes' to move: "
-    )
-    try:
-        answer = (input if input_fn is None else input_fn)(prompt)
-    except (EOFError, KeyboardInterrupt):
-        answer = ""
-    if answer.strip() != "yes":
-        print("REFUSED: not confirmed; nothing moved")
-        return False
-    return True
-
-
 def build_localizer(geometry: str):
     """The Localizer with its shipped checkpoints (a seam: tests put a stand-in here)."""
     from perception.localizer import Localizer, LocalizerConfig
@@ -146,16 +116,6 @@ def _scan_capture(args, cals, backend) -> Capture:
     cam = live_camera(name, source, CameraIntrinsics(cal.K, cal.dist, cal.image_size))
     with cam:
         return wrist_scan(backend, poses, cam, cal, safety=real_pick_config().safety)
-
-
-def connect(host: str):
-    """RTDEBackend with the Robotiq 2F-85 on the same controller (URCap socket), connected."""
-    from manipulation.backends.gripper_robotiq import RobotiqConfig, RobotiqGripper
-    from manipulation.backends.rtde import RTDEBackend, RTDEConfig
-
-    backend = RTDEBackend(RTDEConfig(host=host), gripper=RobotiqGripper(RobotiqConfig(host)))
-    backend.connect()
-    return backend
 
 
 def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, kept readable)

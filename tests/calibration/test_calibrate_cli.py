@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from manipulation import robot_session
 from manipulation.calibration import HandEyeCalibration
 from manipulation.calibration_shots import save_shots
 from manipulation.charuco import (
@@ -16,7 +17,6 @@ from manipulation.charuco import (
     render_board_view,
 )
 from manipulation.cli import calibrate as calibrate_cli
-from manipulation.cli import robot as robot_cli
 from manipulation.kinematics import fk_flange, home_q_rad
 from manipulation.transforms import invert_T, make_T, pose_error, rot_x, rot_z
 
@@ -149,8 +149,9 @@ def test_robot_driven_shots_are_confirmed_recorded_and_solved(tmp_path, monkeypa
             pass
 
     backend = ExactBackend()
-    monkeypatch.setattr(robot_cli, "connect", lambda host: backend)
-    monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(calibrate_cli, "connect", lambda host: backend)
+    monkeypatch.setattr(calibrate_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)  # confirm()
     monkeypatch.setattr("builtins.input", lambda prompt: "yes")
     monkeypatch.setattr("time.sleep", lambda s: None)
     rc = calibrate_cli.run(

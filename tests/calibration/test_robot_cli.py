@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from manipulation import robot_session
 from manipulation.calibration import HandEyeCalibration
 from manipulation.cli import robot as robot_cli
 from perception.capture import Capture
@@ -178,6 +179,7 @@ def test_execute_confirmed_against_no_controller_fails_cleanly(scene, monkeypatc
     root, _, _ = scene
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
     monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)  # confirm()
     from manipulation.backends import rtde
 
     monkeypatch.setattr(rtde.RTDEConfig, "__init__", _fast_config(rtde.RTDEConfig.__init__))
@@ -268,6 +270,7 @@ def test_execute_with_a_wrist_scan_picks_on_a_backend(tmp_path, monkeypatch, cap
         monkeypatch.setattr(robot_cli, "connect", lambda host: backend)
         monkeypatch.setattr(robot_cli, "build_localizer", lambda g: ScanLocalizer())
         monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+        monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)  # confirm()
         answers = []
         monkeypatch.setattr("builtins.input", lambda prompt: answers.append(prompt) or "yes")
         args = _args(
@@ -307,6 +310,7 @@ def test_execute_picks_through_ur_rtde_and_the_emulator(scene, monkeypatch, caps
     root, _, _ = scene
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
     monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)  # confirm()
     prompts = []
     monkeypatch.setattr("builtins.input", lambda prompt: prompts.append(prompt) or "yes")
     host = "127.0.0.41"
@@ -362,6 +366,7 @@ def test_a_command_not_understood_connects_to_nothing_and_moves_nothing(
     monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
     monkeypatch.setattr(robot_cli, "connect", _no_robot)  # a scan would connect first
     monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)  # confirm()
     monkeypatch.setattr("builtins.input", lambda prompt: pytest.fail("nothing to confirm"))
     (tmp_path / "poses.json").write_text(json.dumps([[0.0] * 6]))
     args = _args(root, "--command", command, "--scan", str(tmp_path / "poses.json"), "--execute")

@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
+from sim.executors import map_unordered
+
 _WORKER: dict = {}
 
 
@@ -29,6 +31,27 @@ def init_worker(threads: int) -> None:
     import torch
 
     torch.set_num_threads(max(1, threads))
+
+
+def error_record(job: tuple, error: BaseException, tb: str = "") -> dict:
+    """The record of an episode that crashed outside run_episode (or whose worker died)."""
+    mode, geometry, _, spec, cfg_kw, _ = job
+    return {
+        "id": spec.id,
+        "command": spec.command,
+        "mode": mode,
+        "geometry": geometry,
+        "rig": cfg_kw.get("rig", "fixed"),
+        "success": False,
+        "failure": "error",
+        "failure_message": f"{type(error).__name__}: {error}",
+        "traceback": tb,
+        "target_found": False,
+        "chosen_object": None,
+        "expected_object": spec.expect,
+        "command_type": spec.command_type,
+        "timings_s": {},
+    }
 
 
 def run_job(job: tuple) -> dict:
@@ -45,24 +68,16 @@ def run_job(job: tuple) -> dict:
             _WORKER[key] = build_mode(ModeSpec(mode, geometry, ckpt))
         rec = run_episode(spec, _WORKER[key], EpisodeConfig(**cfg_kw), out_dir)
     except Exception as e:  # noqa: BLE001 - a broken episode is a result, not a bench crash
-        rec = {
-            "id": spec.id,
-            "command": spec.command,
-            "mode": mode,
-            "geometry": geometry,
-            "rig": cfg_kw.get("rig", "fixed"),
-            "success": False,
-            "failure": "error",
-            "failure_message": f"{type(e).__name__}: {e}",
-            "traceback": traceback.format_exc(limit=8),
-            "target_found": False,
-            "chosen_object": None,
-            "expected_object": spec.expect,
-            "command_type": spec.command_type,
-            "timings_s": {},
-        }
+        rec = error_record(job, e, traceback.format_exc(limit=8))
     rec.setdefault("command_type", spec.command_type)
     rec["geometry"] = geometry
+    return rec
+
+
+def lost_job(job: tuple, error: BaseException) -> dict:
+    """A job whose Ray worker died twice: recorded as an error episode, never dropped."""
+    rec = error_record(job, error)
+    rec["geometry"] = job[1]
     return rec
 
 
@@ -120,10 +135,12 @@ class BenchRun(NamedTuple):
 
 def run_bench(specs, perception, geometries, rig: str, hold_s: float, reports: bool,
               checkpoints, workers: int, threads: int, resume: bool, out: Path, source: str,
-              progress: bool = True) -> BenchRun:  # fmt: skip
+              progress: bool = True, use_ray: bool = False,
+              ray_address: str | None = None) -> BenchRun:  # fmt: skip
     """Run every (perception, geometry) combination on the same episodes (the oracle once:
-    the truth needs no geometry) on ``workers`` processes, appending each record to
-    out/episodes.jsonl as it finishes; then write summary.json, summary.md and the plots."""
+    the truth needs no geometry) on ``workers`` processes, or as Ray tasks (``use_ray``, on the
+    cluster at ``ray_address``: sim.executors), appending each record to out/episodes.jsonl as
+    it finishes; then write summary.json, summary.md and the plots."""
     from tqdm import tqdm
 
     from sim.episodes.summary import markdown, summarize, variant, write_plots
@@ -155,30 +172,21 @@ def run_bench(specs, perception, geometries, rig: str, hold_s: float, reports: b
         open(jsonl, "a") as f,
         tqdm(total=total, initial=total - len(jobs), unit="ep", disable=not progress) as bar,
     ):
-        if workers == 1:
-            init_worker(threads)
-            results = map(run_job, jobs)
-            pool = None
-        else:
-            import multiprocessing as mp
-
+        if workers > 1 and not use_ray:
             os.environ.setdefault("OMP_NUM_THREADS", str(threads))
-            pool = mp.get_context("spawn").Pool(workers, init_worker, (threads,))
-            results = pool.imap_unordered(run_job, jobs, chunksize=1)
-        try:
-            for rec in results:
-                rec["variant"] = variant(rec)
-                append_record(f, rec)
-                records.append(rec)
-                bar.update(1)
-                bar.set_postfix(ok=sum(bool(r.get("success")) for r in records))
-        finally:
-            if pool is not None:
-                pool.close()
-                pool.join()
+        results = map_unordered(
+            run_job, jobs, workers, init_worker, (threads,), ray_address, use_ray, lost_job
+        )
+        for _, rec in results:
+            rec["variant"] = variant(rec)
+            append_record(f, rec)
+            records.append(rec)
+            bar.update(1)
+            bar.set_postfix(ok=sum(bool(r.get("success")) for r in records))
     wall = time.perf_counter() - t0
+    executor = "ray" if use_ray else ("pool" if workers > 1 else "process")
     doc = summarize(records, {"wall_s": wall, "workers": workers, "rig": rig,
-                              "episode_source": source})  # fmt: skip
+                              "episode_source": source, "executor": executor})  # fmt: skip
     (out / "summary.json").write_text(json.dumps(doc, indent=1))
     (out / "summary.md").write_text(markdown(doc))
     plots = write_plots(out, records, doc)

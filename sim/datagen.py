@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.executors import map_unordered
+
 MAX_OBJECTS = 20
 DEPTH_SCALE_M = 1e-4
 FORMAT_VERSION = 1
@@ -178,6 +180,8 @@ def generate(
     shard_size: int = 100,
     workers: int = 1,
     show_progress: bool = True,
+    use_ray: bool = False,
+    ray_address: str | None = None,
 ) -> list[Path]:
     """Write (or complete) a dataset; returns the shard paths. See the module docstring."""
     from tqdm import tqdm
@@ -218,15 +222,14 @@ def generate(
     todo = sum(len(j[3]) for j in jobs)
     bar = tqdm(total=n_scenes, initial=n_scenes - todo, unit="scene", disable=not show_progress)
     try:
-        if workers == 1:
+        if workers == 1 and not use_ray:
             for job in jobs:
                 write_shard(Path(job[0]), job[1], job[2], job[3], job[4], progress=bar.update)
-        else:
-            import multiprocessing as mp
-
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for n in pool.imap_unordered(_worker, jobs):
-                    bar.update(n)
+        else:  # a shard per task: a process pool, or Ray tasks (sim.executors)
+            for _, n in map_unordered(
+                _worker, jobs, workers, ray_address=ray_address, use_ray=use_ray
+            ):
+                bar.update(n)
     finally:
         bar.close()
     return [out / s for s in shards]

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sim.executors import LOCAL
+
 
 def add_arguments(parser) -> None:
     from sim.episodes.generate import HELD_OUT_SEED, TYPES
@@ -26,6 +28,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--geometry", nargs="+", default=["calibrated"], choices=GEOMETRIES)
     parser.add_argument("--rig", default="fixed", choices=RIGS)
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const=LOCAL,
+        default=None,
+        metavar="ADDRESS",
+        help="run the episodes as Ray tasks: on the cluster at ADDRESS ('auto': the one "
+        "`ray start` runs here), or on a local Ray with --workers CPUs when no address is given",
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch threads per worker")
     parser.add_argument("--resume", action="store_true", help="skip finished episodes")
     parser.add_argument("--reports", action="store_true", help="also write per-episode folders")
@@ -39,6 +50,7 @@ def run(args) -> int:
     from sim.episodes.perception_modes import ModeSpec, PerceptionModeError, build_mode
     from sim.episodes.spec import EpisodeSpecError
     from sim.episodes.summary import markdown
+    from sim.executors import ExecutorError, connect_ray
 
     if args.workers < 1 or (args.n is not None and args.n < 1):
         raise SystemExit("--workers and --n must be >= 1")
@@ -57,9 +69,17 @@ def run(args) -> int:
     if gen_s is not None:
         print(f"generated {len(specs)} episodes in {gen_s:.1f} s -> {args.out / 'episodes.yaml'}")
     source = str(args.episodes or f"random n={args.n} seed={args.seed}")
+    use_ray = args.ray is not None
+    if use_ray:
+        try:
+            _, t_ray = connect_ray(args.ray, args.workers)
+        except ExecutorError as e:
+            print(f"error: {e}")
+            return 2
+        print(f"ray: connected to {args.ray} in {t_ray:.1f} s")
     res = run_bench(specs, args.perception, args.geometry, args.rig, args.hold_s, args.reports,
                     args.checkpoints, args.workers, args.threads, args.resume, args.out,
-                    source)  # fmt: skip
+                    source, use_ray=use_ray, ray_address=args.ray)  # fmt: skip
     print(markdown(res.doc))
     jsonl = args.out / "episodes.jsonl"
     print(

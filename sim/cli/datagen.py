@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from sim.datagen import generate
+from sim.executors import LOCAL, ExecutorError
 
 
 def add_arguments(parser) -> None:
@@ -17,11 +18,25 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--shard-size", type=int, default=100, help="scenes per shard")
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const=LOCAL,
+        default=None,
+        metavar="ADDRESS",
+        help="render the shards as Ray tasks: on the cluster at ADDRESS ('auto': the one "
+        "`ray start` runs here), or on a local Ray with --workers CPUs when no address is given",
+    )
 
 
 def run(args) -> int:
-    paths = generate(
-        args.out, args.scenes, args.views, args.seed, args.scene, args.shard_size, args.workers
-    )
+    try:
+        paths = generate(
+            args.out, args.scenes, args.views, args.seed, args.scene, args.shard_size,
+            args.workers, use_ray=args.ray is not None, ray_address=args.ray,
+        )  # fmt: skip
+    except ExecutorError as e:
+        print(f"error: {e}")
+        return 2
     print(f"{len(paths)} shard(s) in {args.out}")
     return 0

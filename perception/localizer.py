@@ -341,14 +341,31 @@ class Localizer:
         return understand(text, self.words)
 
     def backbone_phrases(self, phrase: ObjectPhrase) -> list[str]:
-        """What the backbone is asked for one object phrase: the canonical "colour class"
-        (closed vocabulary), every class with the colour for a generic head ("the red one"),
-        or the words as written (open vocabulary)."""
+        """What the backbone is asked for one object phrase: its object words as written, with
+        the words it was not trained on read by the lexicon ("crimson cup" -> "red mug"; the
+        words its training queries used, so its features are those it learnt); every class
+        with the colour for a generic head ("the red one"); the words as written for an open
+        vocabulary."""
         if self.words.open:
             return [phrase.surface or "object"]
         if phrase.head is not None:
-            return [phrase.phrase]
-        return [" ".join(w for w in (phrase.colour, c) if w) for c in self.words.classes]
+            return [self._trained_words(phrase.surface, phrase)]
+        colour = phrase.colour_meaning
+        word = "" if colour is None else self._trained_words(colour.word, phrase)
+        return [" ".join(w for w in (word, c) if w) for c in self.words.classes]
+
+    def _trained_words(self, text: str, phrase: ObjectPhrase) -> str:
+        """``text`` in the backbone's trained words: unchanged when the parse read every word
+        as one (no WordNet needed), else through the lexicon."""
+        if all(m.direct for m in phrase.meanings) and not self._has_modifier(text, phrase):
+            return text
+        return self.rewrite(text).phrase
+
+    @staticmethod
+    def _has_modifier(text: str, phrase: ObjectPhrase) -> bool:
+        """Words of ``text`` that no meaning of the phrase covers (a noun modifier)."""
+        covered = {t for m in phrase.meanings for t in m.word.split()}
+        return any(t not in covered for t in text.split())
 
     def _propose_phrase(
         self, state: _CaptureState, phrase: ObjectPhrase, qualifier_index: int, timings: dict

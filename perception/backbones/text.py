@@ -102,10 +102,11 @@ class MiniLMTextEncoder:
 
 
 def canonical_phrases(vocabulary: dict) -> list[str]:
-    """Every phrase a closed-vocabulary Localizer asks its backbone for: each class alone and
-    with each colour (``Localizer.backbone_phrases``)."""
-    colours = list(vocabulary.get("colour", {}))
-    classes = list(vocabulary.get("object", {}))
+    """The phrases a closed-vocabulary Localizer asks its backbone for when a command is in
+    its trained words (``Localizer.backbone_phrases``): every trained class word alone and
+    after every trained colour word."""
+    colours = [w for ws in vocabulary.get("colour", {}).values() for w in ws]
+    classes = [w for ws in vocabulary.get("object", {}).values() for w in ws]
     return [*classes, *(f"{c} {k}" for c in colours for k in classes)]
 
 

@@ -222,7 +222,7 @@ class _Parser:
         heads: list[tuple[WordMeaning, list[str]]] = []
         while not self.done:
             if self.vocab.noun_modifier(self._words()):
-                self.take(1, "modifier")  # "coffee" in "coffee cup": names no object itself
+                st.words += self.take(1, "modifier")  # "coffee" in "coffee cup": no object
                 continue
             ow = self.object_word()
             g = self.grammar()

@@ -51,7 +51,7 @@ class SpatialConvention:
     tie_margin_m: float = 0.01
     size_tie_ratio: float = 0.05
     on_top_radius_m: float = 0.06
-    near_max_m: float = 0.25
+    near_max_m: float = 0.5
     operator_xy_m: tuple[float, float] = (-0.6, 0.0)
 
     def __post_init__(self) -> None:

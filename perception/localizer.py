@@ -357,6 +357,9 @@ class Localizer:
     def _trained_words(self, text: str, phrase: ObjectPhrase) -> str:
         """``text`` in the backbone's trained words: unchanged when the parse read every word
         as one (no WordNet needed), else through the lexicon."""
+        for m in phrase.meanings:  # "the left one of the three cans": the trained "can"
+            if m.plural and m.via.startswith("plural of "):
+                text = " ".join(m.via[10:] if t == m.word else t for t in text.split())
         if all(m.direct for m in phrase.meanings) and not self._has_modifier(text, phrase):
             return text
         return self.rewrite(text).phrase

@@ -57,7 +57,7 @@ class ObjectWords:
                         for p in plural_forms(w):
                             key = tuple(p.split())
                             self._entries.setdefault(
-                                key, WordMeaning(p, concept, kind, plural=True)
+                                key, WordMeaning(p, concept, kind, f"plural of {w}", plural=True)
                             )
         self.concepts = {kind: tuple(concepts) for kind, concepts in (vocabulary or {}).items()}
         self._lexicon_factory = lexicon if callable(lexicon) else None

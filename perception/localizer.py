@@ -30,7 +30,12 @@ from perception.language.parse import CommandParse, NotUnderstood, ObjectPhrase
 from perception.modeling.build import load_decoder
 from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pixel_inputs
 from perception.modeling.world_pe import token_positions
-from perception.presence import INSTANCE_CONSENSUS, PresenceCalibration, presence_value
+from perception.presence import (
+    INSTANCE_CONSENSUS,
+    PresenceCalibration,
+    backbone_presence,
+    decoder_presence,
+)
 from perception.proposals import Proposal, merge_proposals, split_components, split_queries
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
@@ -231,7 +236,9 @@ class Localizer:
                     position_encoding=state.position_encoding,
                 )
                 logits = dec.mask_logits[0]  # (N, Q, h, w)
-                presence = self._presence(dec.presence_logit[0], dec.scores[0], out)
+                presence = decoder_presence(
+                    self.calibration, dec.presence_logit[0], dec.scores[0], out
+                )
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
         probs = model_probs = probs.numpy()
@@ -262,34 +269,11 @@ class Localizer:
             np.asarray(geo.T_world_cam),
         )
         if self.decoder is None:
-            presence = self._backbone_presence(out, inst)
+            presence = backbone_presence(self.calibration, out, inst)
         t3 = time.perf_counter()
         for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + dt
         return Proposal(inst, presence, probs, model_probs)
-
-    def _presence(self, presence_logit, scores, backbone_out) -> float:
-        """Object-present probability by the decoder's calibrated rule, default: mean over
-        views of the presence head."""
-        cal = self.calibration
-        if cal is None:
-            return float(presence_logit.sigmoid().mean())
-        bb_presence = backbone_out.presence_logit
-        bb_mask = backbone_out.mask_logits
-        return presence_value(cal.rule, presence_logit, scores, bb_presence, bb_mask)
-
-    def _backbone_presence(self, out, instances: list[Instance]) -> float:
-        """Without a decoder: the backbone's calibrated rule (shipped in its checkpoint), else
-        its presence head (max over views). ``instance_consensus`` reads the best instance's
-        multi-view consensus score: an object is there when most views see it."""
-        cal = self.calibration
-        if cal is None:
-            return float(out.presence_logit.float().amax().sigmoid())
-        if cal.rule == INSTANCE_CONSENSUS:
-            return float(instances[0].score) if instances else 0.0
-        return presence_value(
-            cal.rule, out.presence_logit, None, out.presence_logit, out.mask_logits
-        )
 
     @property
     def calibration(self) -> PresenceCalibration | None:
@@ -360,15 +344,10 @@ class Localizer:
         for m in phrase.meanings:  # "the left one of the three cans": the trained "can"
             if m.plural and m.via.startswith("plural of "):
                 text = " ".join(m.via[10:] if t == m.word else t for t in text.split())
-        if all(m.direct for m in phrase.meanings) and not self._has_modifier(text, phrase):
-            return text
-        return self.rewrite(text).phrase
-
-    @staticmethod
-    def _has_modifier(text: str, phrase: ObjectPhrase) -> bool:
-        """Words of ``text`` that no meaning of the phrase covers (a noun modifier)."""
         covered = {t for m in phrase.meanings for t in m.word.split()}
-        return any(t not in covered for t in text.split())
+        if all(m.direct for m in phrase.meanings) and set(text.split()) <= covered:
+            return text  # every word a trained one (no noun modifier): no WordNet needed
+        return self.rewrite(text).phrase
 
     def _propose_phrase(
         self, state: _CaptureState, phrase: ObjectPhrase, qualifier_index: int, timings: dict

@@ -86,3 +86,26 @@ def presence_value(
     if rule == "score_consensus":
         return float(scores.sigmoid().amax(-1).mean())
     raise ValueError(f"presence rule {rule!r}; allowed: {RULES}")
+
+
+def decoder_presence(
+    cal: PresenceCalibration | None, presence_logit, scores, backbone_out
+) -> float:
+    """Object-present probability of a decoder's answer by its calibrated rule, default: the
+    mean over views of its presence head."""
+    if cal is None:
+        return float(presence_logit.sigmoid().mean())
+    return presence_value(
+        cal.rule, presence_logit, scores, backbone_out.presence_logit, backbone_out.mask_logits
+    )
+
+
+def backbone_presence(cal: PresenceCalibration | None, out, instances) -> float:
+    """Without a decoder: the backbone's calibrated rule (shipped in its checkpoint), else its
+    presence head (max over views). ``instance_consensus`` reads the best instance's
+    multi-view consensus score: an object is there when most views see it."""
+    if cal is None:
+        return float(out.presence_logit.float().amax().sigmoid())
+    if cal.rule == INSTANCE_CONSENSUS:
+        return float(instances[0].score) if instances else 0.0
+    return presence_value(cal.rule, out.presence_logit, None, out.presence_logit, out.mask_logits)

@@ -145,3 +145,16 @@ def _ray_map(fn, jobs, workers, init, init_args, address, on_error):
                 raise
             result = on_error(job, e)
         yield job, result
+
+
+def add_ray_argument(parser, what: str) -> None:
+    """The ``--ray [ADDRESS]`` option of a command that runs ``what`` as Ray tasks."""
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const=LOCAL,
+        default=None,
+        metavar="ADDRESS",
+        help=f"run the {what} as Ray tasks: on the cluster at ADDRESS ('auto': the one "
+        "`ray start` runs here), or on a local Ray with --workers CPUs when no address is given",
+    )

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sim.executors import LOCAL
+from sim.executors import add_ray_argument
 
 
 def add_arguments(parser) -> None:
@@ -28,15 +28,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--geometry", nargs="+", default=["calibrated"], choices=GEOMETRIES)
     parser.add_argument("--rig", default="fixed", choices=RIGS)
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
-    parser.add_argument(
-        "--ray",
-        nargs="?",
-        const=LOCAL,
-        default=None,
-        metavar="ADDRESS",
-        help="run the episodes as Ray tasks: on the cluster at ADDRESS ('auto': the one "
-        "`ray start` runs here), or on a local Ray with --workers CPUs when no address is given",
-    )
+    add_ray_argument(parser, "episodes")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per worker")
     parser.add_argument("--resume", action="store_true", help="skip finished episodes")
     parser.add_argument("--reports", action="store_true", help="also write per-episode folders")

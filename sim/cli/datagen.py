@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from sim.datagen import generate
-from sim.executors import LOCAL, ExecutorError
+from sim.executors import ExecutorError, add_ray_argument
 
 
 def add_arguments(parser) -> None:
@@ -18,15 +18,7 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--shard-size", type=int, default=100, help="scenes per shard")
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
-    parser.add_argument(
-        "--ray",
-        nargs="?",
-        const=LOCAL,
-        default=None,
-        metavar="ADDRESS",
-        help="render the shards as Ray tasks: on the cluster at ADDRESS ('auto': the one "
-        "`ray start` runs here), or on a local Ray with --workers CPUs when no address is given",
-    )
+    add_ray_argument(parser, "shards")
 
 
 def run(args) -> int:

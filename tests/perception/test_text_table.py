@@ -14,9 +14,11 @@ def test_the_shipped_table_holds_every_canonical_phrase_as_minilm_encodes_it():
     phrases = canonical_phrases(vocab)
     assert set(phrases) <= set(table)
     live = MiniLMTextEncoder()
-    for p in (phrases[0], phrases[-1], "red mug"):
-        f = live.encode(p)
-        assert torch.equal(table[p].tokens, f.tokens) and torch.equal(table[p].pooled, f.pooled)
+    for p in (phrases[0], phrases[-1], "red mug", "gold platter"):
+        f = live.encode(p)  # equal but for float rounding (it depends on torch's thread count)
+        assert table[p].tokens.shape == f.tokens.shape
+        assert torch.allclose(table[p].tokens, f.tokens, atol=1e-5, rtol=1e-5)
+        assert torch.allclose(table[p].pooled, f.pooled, atol=1e-6, rtol=1e-5)
 
 
 def test_a_localizer_in_trained_words_never_loads_minilm():

@@ -4,7 +4,9 @@ At the grasp pose the fingers stand beside the object, open to the planned openi
 closer than that is hit on the way down or pushed aside. Fingers are rectangles in plan view:
 centred at TCP +- (opening/2 + finger_thickness/2) along TCP y, half sizes pad_width/2 (TCP x) by
 finger_thickness/2 (TCP y). Obstacles are plan-view points (M, 2) in the base frame [m] (for
-example the outline of each other object).
+example the outline of each other object), or (M, 3) with the height [m] of the obstacle's top
+at that point: a point whose top lies below the fingertips (TCP z - TIP_MARGIN_M) is passed
+over, not hit (a plate under the ball that rests on it).
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import numpy as np
 
 from manipulation.gripper import DEFAULT_GRIPPER, GripperSpec
 
+TIP_MARGIN_M = 0.005  # the fingertips reach this far below the TCP (fingertip centre)
+BLOCKED_CLEARANCE_M = 0.0015  # closer than this, a finger lands on the neighbour
+
 
 def finger_clearance_m(
     T_base_grasp: np.ndarray,
@@ -22,14 +27,19 @@ def finger_clearance_m(
     obstacles_xy_m: np.ndarray | None,
     gripper: GripperSpec = DEFAULT_GRIPPER,
 ) -> float:
-    """Smallest plan-view distance [m] from obstacle points (M, 2) to either finger at the
-    grasp pose (4, 4) with the fingers open to opening_m [m]; inf without obstacles."""
+    """Smallest plan-view distance [m] from obstacle points (M, 2) or (M, 3) (see above) to
+    either finger at the grasp pose (4, 4) with the fingers open to opening_m [m]; inf without
+    obstacles."""
     if obstacles_xy_m is None or len(obstacles_xy_m) == 0:
         return math.inf
     P = np.asarray(obstacles_xy_m, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 2 or not np.all(np.isfinite(P)):
-        raise ValueError(f"obstacles_xy_m must be finite (M, 2) [m], got shape {P.shape}")
+    if P.ndim != 2 or P.shape[1] not in (2, 3) or not np.all(np.isfinite(P)):
+        raise ValueError(f"obstacles_xy_m must be finite (M, 2) or (M, 3) [m], got {P.shape}")
     T = np.asarray(T_base_grasp, dtype=float)
+    if P.shape[1] == 3:
+        P = P[P[:, 2] >= T[2, 3] - TIP_MARGIN_M, :2]
+        if len(P) == 0:
+            return math.inf
     x_axis, y_axis = T[:2, 0], T[:2, 1]
     nx, ny = np.linalg.norm(x_axis), np.linalg.norm(y_axis)
     if nx < 1e-9 or ny < 1e-9:  # not top-down: the plan-view footprint is undefined
@@ -45,6 +55,28 @@ def finger_clearance_m(
         dist = np.linalg.norm(np.maximum(local, 0.0), axis=1)
         best = min(best, float(dist.min()))
     return best
+
+
+# the gripper body over the fingers (2F-85-like, as the sim's gripper model): a palm 44 mm
+# (TCP x) by 110 mm (TCP y, the closing direction) whose underside is 60 mm above the TCP
+PALM_HALF_XY_M = (0.022, 0.055)
+PALM_ABOVE_TCP_M = 0.060
+PALM_MARGIN_M = 0.003
+
+
+def overhead_obstacle(T_base_grasp: np.ndarray, obstacles_m: np.ndarray | None) -> bool:
+    """True when an obstacle point (M, 3) under the palm's plan view is taller than the palm's
+    underside at the grasp: something rests on the object, or a tall neighbour stands in the
+    palm's way. (M, 2) points carry no height: False."""
+    if obstacles_m is None or len(obstacles_m) == 0 or np.shape(obstacles_m)[1] != 3:
+        return False
+    P = np.asarray(obstacles_m, dtype=float)
+    T = np.asarray(T_base_grasp, dtype=float)
+    d = P[:, :2] - T[:2, 3]
+    x = np.abs(d @ T[:2, 0] / np.linalg.norm(T[:2, 0]))
+    y = np.abs(d @ T[:2, 1] / np.linalg.norm(T[:2, 1]))
+    under = (x <= PALM_HALF_XY_M[0] + PALM_MARGIN_M) & (y <= PALM_HALF_XY_M[1] + PALM_MARGIN_M)
+    return bool(np.any(under & (P[:, 2] > T[2, 3] + PALM_ABOVE_TCP_M - PALM_MARGIN_M)))
 
 
 def outline_points_xy(

@@ -26,7 +26,8 @@ from manipulation.motion import (
 
 
 class GraspError(ValueError):
-    """No safe grasp. reason: "too_wide", "too_flat", "unreachable" or "bad_input"."""
+    """No safe grasp. reason: "too_wide", "too_flat", "unreachable", "blocked" (a neighbour
+    where a finger would go) or "bad_input"."""
 
     def __init__(self, reason: str, message: str, width_m: float | None = None) -> None:
         super().__init__(f"{reason}: {message}")
@@ -98,6 +99,9 @@ def object_extent_from_points(points_m: np.ndarray) -> tuple[np.ndarray, float, 
     return u, length, width, float(P[:, 2].max())
 
 
+ELEVATED_M = 0.015  # an object whose base is this far above the table rests on another one
+
+
 def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
@@ -137,8 +141,11 @@ def plan_top_down_grasp(
     c = np.asarray(centroid_m, dtype=float)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise GraspError("bad_input", f"centroid_m must be 3 finite values, got {c!r}")
+    bottom = 0.0  # the surface it rests on: the table, unless it clearly stands on something
     if points_m is not None:
         u, length, width, top = object_extent_from_points(points_m)
+        low = float(np.percentile(np.asarray(points_m, dtype=float)[:, 2], 2.0))
+        bottom = low if low > ELEVATED_M else 0.0
         source = "points"
     elif extent_m is not None:
         ext = np.asarray(extent_m, dtype=float)
@@ -155,11 +162,13 @@ def plan_top_down_grasp(
         if width > length:  # keep the convention: u along the long side
             length, width, u = width, length, np.array([-u[1], u[0]])
         top = height
+        if float(c[2]) - 0.5 * height > ELEVATED_M:  # resting on another object
+            bottom, top = float(c[2]) - 0.5 * height, float(c[2]) + 0.5 * height
         source = "extent"
     else:
         u, length, width, top = np.array([1.0, 0.0]), 0.0, float("nan"), 2.0 * float(c[2])
         source = "centroid"
-    height = max(top, 0.0)
+    height = max(top - bottom, 0.0)  # of the object itself, above what it rests on
 
     # Opening: width + margin, or the full stroke when the width is unknown.
     if source == "centroid":
@@ -180,16 +189,16 @@ def plan_top_down_grasp(
 
     # Height: pads centred on the object's mid-height, fingertips above the table, and high
     # enough that the palm stays above the object's top (tall bottles, cans, mugs).
-    z_tcp = max(
+    z_tcp = bottom + max(
         config.min_fingertip_height_m,
         0.5 * height - 0.5 * gripper.pad_length_m,
         height - config.palm_clearance_m,
     )
-    if height - z_tcp < config.min_contact_m:
+    if bottom + height - z_tcp < config.min_contact_m:
         raise GraspError(
             "too_flat",
-            f"object height {height:.4f} m leaves {height - z_tcp:.4f} m of side above the "
-            f"fingertips (< {config.min_contact_m} m)",
+            f"object height {height:.4f} m leaves {bottom + height - z_tcp:.4f} m of side "
+            f"above the fingertips (< {config.min_contact_m} m)",
             width_m=width_report,
         )
 

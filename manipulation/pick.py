@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from manipulation.backends.base import BackendError, NotConnectedError, RobotBackend
-from manipulation.clearance import finger_clearance_m
+from manipulation.clearance import BLOCKED_CLEARANCE_M, finger_clearance_m, overhead_obstacle
 from manipulation.grasp import (
     GraspError,
     GraspPlan,
@@ -48,6 +48,7 @@ REASONS = (
     "backend_fault",
     "grasp_failed",
     "dropped",
+    "blocked",
 )
 
 
@@ -73,6 +74,38 @@ class PickResult:
 
 
 def plan_grasp(
+    centroid_m: np.ndarray,
+    q_current_rad: np.ndarray,
+    *,
+    obstacles_xy_m: np.ndarray | None = None,
+    config: PickConfig = PickConfig(),
+    **shape,
+) -> GraspPlan:
+    """``plan_candidate``, refused before anything moves when its open fingers would land on a
+    neighbour (clearance under BLOCKED_CLEARANCE_M at every yaw tried): GraspError "blocked"."""
+    plan = plan_candidate(centroid_m, q_current_rad, obstacles_xy_m=obstacles_xy_m,
+                          config=config, **shape)  # fmt: skip
+    # a rim grasp's palm stands over the wall, not over what rests inside the vessel
+    body = plan.source != "rim"
+    if body and overhead_obstacle(plan.T_base_grasp, obstacles_xy_m):
+        raise GraspError(
+            "blocked",
+            f"something under the palm (on the object, or a taller neighbour) is higher than "
+            f"the palm at the grasp {np.round(plan.T_base_grasp[:3, 3], 3)} m",
+            plan.width_m,
+        )
+    clear = finger_clearance_m(plan.T_base_grasp, plan.opening_m, obstacles_xy_m, config.gripper)
+    if clear < BLOCKED_CLEARANCE_M:
+        raise GraspError(
+            "blocked",
+            f"a neighbour stands {1e3 * clear:.1f} mm from a finger of the best grasp "
+            f"(at {np.round(plan.T_base_grasp[:3, 3], 3)} m): the fingers would land on it",
+            plan.width_m,
+        )
+    return plan
+
+
+def plan_candidate(
     centroid_m: np.ndarray,
     q_current_rad: np.ndarray,
     *,
@@ -219,9 +252,9 @@ def pick(
             return result(False, "bad_input", f"target must be 3 finite values [m], got {c!r}")
         if obstacles_xy_m is not None:
             obs = np.asarray(obstacles_xy_m, dtype=float)
-            if obs.ndim != 2 or obs.shape[1] != 2 or not np.all(np.isfinite(obs)):
-                return result(False, "bad_input", f"obstacles_xy_m must be finite (M, 2) [m], "
-                              f"got shape {obs.shape}")  # fmt: skip
+            if obs.ndim != 2 or obs.shape[1] not in (2, 3) or not np.all(np.isfinite(obs)):
+                return result(False, "bad_input", f"obstacles_xy_m must be finite (M, 2) or "
+                              f"(M, 3) [m], got shape {obs.shape}")  # fmt: skip
         plan = plan_grasp(
             c,
             q_now,
@@ -257,6 +290,7 @@ def pick(
             return result(
                 False,
                 "dropped",
+                "blocked",
                 f"after the lift the fingers are at {opening * 1000:.1f}"
                 " mm: the object slipped out",
             )

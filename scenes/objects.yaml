@@ -84,3 +84,79 @@ classes:
     size_range: [0.85, 1.15]
     shape: {length: 0.120, width: 0.068, height: 0.060}
     grasp: {mode: body, width_m: 0.068, height_m: 0.040}
+
+# Per-instance shape variation (the `shapes` shift axis, sim/shift.py): an object's optional
+# `shape` field scales some shape parameters of its class by factors within `variation`
+# (on top of `size`). Ranges keep every instance within the 2F-85's grasp (widths below
+# 0.080 m at the largest size) and realistic: taller and squatter mugs, longer handles, wider
+# bowls, taller cans, longer or flatter boxes.
+variation:
+  mug: {radius: [0.92, 1.06], height: [0.85, 1.2], handle_reach: [0.7, 1.3],
+        handle_height: [0.8, 1.15]}
+  bowl: {radius_top: [0.92, 1.1], height: [0.8, 1.25]}
+  bottle: {radius: [0.92, 1.05], body_height: [0.8, 1.15], neck_height: [0.85, 1.3]}
+  can: {radius: [0.94, 1.05], height: [0.75, 1.25]}
+  box: {length: [0.8, 1.3], width: [0.8, 1.0], height: [0.8, 1.3]}
+  plate: {radius_top: [0.96, 1.04], height: [0.8, 1.2]}
+
+# Classes outside the trained world (never in the training data, not drawn by `classes: all`):
+# the `shapes` shift axis brings them to the table and the benchmark names them. Same schema
+# as `classes`; their words are real words the ground truth reads, the shipped perception was
+# never trained on them.
+novel_classes:
+  banana:
+    synonyms: [plantain]
+    mass_kg: 0.12
+    size_range: [0.9, 1.1]
+    shape: {radius: 0.018, length: 0.17, bend: 0.9}   # an arc of 4 capsules, bend [rad]
+    grasp: {mode: body, width_m: 0.036, height_m: 0.020}
+  apple:
+    synonyms: [crab apple]
+    mass_kg: 0.18
+    size_range: [0.9, 1.05]
+    shape: {radius: 0.037, stem_radius: 0.003, stem_height: 0.012}
+    grasp: {mode: body, width_m: 0.074, height_m: 0.037}
+  pear:
+    synonyms: [bartlett pear]
+    mass_kg: 0.17
+    size_range: [0.9, 1.1]
+    shape: {radius: 0.033, top_radius: 0.022, top_height: 0.030}
+    grasp: {mode: body, width_m: 0.066, height_m: 0.033}
+  glass:
+    synonyms: [tumbler, drinking glass]
+    mass_kg: 0.22
+    size_range: [0.9, 1.1]
+    shape: {radius_base: 0.030, radius_top: 0.035, height: 0.110, wall: 0.004, bottom: 0.008}
+    grasp: {mode: body, width_m: 0.066, height_m: 0.060}
+  canister:
+    synonyms: [tub, caddy, tea caddy]
+    mass_kg: 0.35
+    size_range: [0.9, 1.05]
+    shape: {radius: 0.035, height: 0.085, lid_radius: 0.037, lid_height: 0.018}
+    grasp: {mode: body, width_m: 0.070, height_m: 0.050}
+  sponge:
+    synonyms: [scrubber, kitchen sponge]
+    mass_kg: 0.03
+    size_range: [0.9, 1.1]
+    shape: {length: 0.095, width: 0.062, height: 0.034}
+    grasp: {mode: body, width_m: 0.062, height_m: 0.020}
+  car:
+    synonyms: [toy car, model car]
+    mass_kg: 0.10
+    size_range: [0.9, 1.1]
+    shape: {length: 0.11, width: 0.050, body_height: 0.024, clearance: 0.008,
+            cabin_length: 0.05, cabin_height: 0.018, wheel_radius: 0.012, wheel_width: 0.008}
+    grasp: {mode: body, width_m: 0.050, height_m: 0.026}
+  shaker:
+    synonyms: [salt shaker, pepper shaker, pepper pot]
+    mass_kg: 0.12
+    size_range: [0.9, 1.1]
+    shape: {radius: 0.020, height: 0.075}
+    grasp: {mode: body, width_m: 0.040, height_m: 0.050}
+
+# Objects outside every vocabulary: no word names them, no command may pick them. The `clutter`
+# axis scatters a few on the table.
+distractors:
+  phone: {mass_kg: 0.17, size_range: [0.95, 1.05], shape: {length: 0.150, width: 0.072, height: 0.009}}
+  remote: {mass_kg: 0.12, size_range: [0.95, 1.05], shape: {length: 0.170, width: 0.045, height: 0.022}}
+  stapler: {mass_kg: 0.30, size_range: [0.95, 1.05], shape: {length: 0.150, width: 0.036, height: 0.050}}

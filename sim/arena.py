@@ -105,7 +105,7 @@ def build_arena(cfg: SceneConfig, vocab: Vocabulary) -> BuiltArena:
             name=lt.name,
             pos=list(lt.pos),
             dir=list(lt.dir),
-            diffuse=[lt.diffuse] * 3,
+            diffuse=[lt.diffuse * c for c in lt.rgb],
             directional=str(lt.directional).lower(),
             castshadow=str(lt.castshadow and cfg.render.shadow_size > 0).lower(),
         )

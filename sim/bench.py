@@ -105,7 +105,8 @@ def append_record(f, rec: dict) -> None:
 
 
 def bench_specs(episodes: Path | None, out: Path, resume: bool, n: int | None, seed: int,
-                types: tuple[str, ...], phrasing: str):  # fmt: skip
+                types: tuple[str, ...], shift: tuple[str, ...] = (),
+                phrasing: str = "names"):  # fmt: skip
     """The episodes to run: an episode file, or ``n`` generated ones (written to
     out/episodes.yaml, and read back from there on ``resume``). Returns (specs, seconds spent
     generating or None)."""
@@ -118,7 +119,7 @@ def bench_specs(episodes: Path | None, out: Path, resume: bool, n: int | None, s
     if resume and ep_file.exists():
         return load_episodes(ep_file), None
     t0 = time.perf_counter()
-    specs = generate_episodes(n, seed, types, phrasing)
+    specs = generate_episodes(n, seed, types, shift, phrasing)
     write_episodes(ep_file, specs)
     return specs, time.perf_counter() - t0
 
@@ -136,7 +137,7 @@ class BenchRun(NamedTuple):
 def run_bench(specs, perception, geometries, rig: str, hold_s: float, reports: bool,
               checkpoints, workers: int, threads: int, resume: bool, out: Path, source: str,
               progress: bool = True, use_ray: bool = False,
-              ray_address: str | None = None) -> BenchRun:  # fmt: skip
+              ray_address: str | None = None, shift: str = "none") -> BenchRun:  # fmt: skip
     """Run every (perception, geometry) combination on the same episodes (the oracle once:
     the truth needs no geometry) on ``workers`` processes, or as Ray tasks (``use_ray``, on the
     cluster at ``ray_address``: sim.executors), appending each record to out/episodes.jsonl as
@@ -186,7 +187,8 @@ def run_bench(specs, perception, geometries, rig: str, hold_s: float, reports: b
     wall = time.perf_counter() - t0
     executor = "ray" if use_ray else ("pool" if workers > 1 else "process")
     doc = summarize(records, {"wall_s": wall, "workers": workers, "rig": rig,
-                              "episode_source": source, "executor": executor})  # fmt: skip
+                              "episode_source": source, "executor": executor,
+                              "shift": shift})  # fmt: skip
     (out / "summary.json").write_text(json.dumps(doc, indent=1))
     (out / "summary.md").write_text(markdown(doc))
     plots = write_plots(out, records, doc)

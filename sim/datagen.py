@@ -4,7 +4,10 @@ Scene i (0-based) is built from the scene file with seed ``S + i`` (sampled obje
 ``scenes/tabletop_random.yaml``) and rendered from V views: the rig's fixed cameras first (at most
 V of them, in rig order), then ``V - n_fixed`` random viewpoints 0.55-0.95 m from a random table
 point in the pickable area, 25-80 deg elevation, any azimuth, fovy 45-65 deg, looking at it.
-Everything about scene i depends only on ``S + i``: reruns are bit-identical.
+Everything about scene i depends only on ``S + i``: reruns are bit-identical. ``--shift AXIS``
+draws the scenes from a shifted world (sim/shift.py, with seed ``S + i``); with the ``noise`` or
+``calibration`` axes the stored images, depth and camera parameters are what the modelled sensor
+reports (masks and object truth stay exact).
 
 Layout of ``--out DIR``:
 - ``manifest.json``: the generation parameters (a resumed run must match them) and shard list.
@@ -69,15 +72,28 @@ def _scene_views(world, rng: np.random.Generator, n_views: int):
     return views
 
 
-def render_scene(scene_path: str | None, seed: int, n_views: int) -> dict:
+def class_order(vocab) -> list[str]:
+    """The index order of ``obj_class``: the trained classes sorted, then the others sorted
+    (so the trained classes keep the indices they always had)."""
+    return [*vocab.of_kind("base"), *vocab.of_kind("novel", "distractor")]
+
+
+def render_scene(scene_path: str | None, seed: int, n_views: int, shift=()) -> dict:
     """One scene's arrays (no leading scene axis)."""
     from sim.objects import load_vocabulary
+    from sim.scene_yaml import load_scene
+    from sim.shift import shift_objects, shift_scene
     from sim.world import World
 
     vocab = load_vocabulary()
-    classes, colors = sorted(vocab.classes), sorted(vocab.colors)
-    with World(scene_path, seed=seed) as world:
-        views = _scene_views(world, np.random.default_rng([seed, 0x5EED]), n_views)
+    classes, colors = class_order(vocab), sorted(vocab.colors)
+    scene = scene_path
+    if shift:
+        cfg = load_scene(scene_path)
+        scene = shift_scene(cfg.with_objects(shift_objects(cfg, shift, seed, vocab)), shift, seed)
+    with World(scene, seed=seed) as world:
+        rendered = _scene_views(world, np.random.default_rng([seed, 0x5EED]), n_views)
+        views = [world.sensed(v) for v in rendered]  # exact unless the scene has a sensor
         states = world.object_states()
         if len(states) > MAX_OBJECTS:
             raise ValueError(f"scene seed {seed}: {len(states)} objects > {MAX_OBJECTS}")
@@ -106,7 +122,7 @@ def render_scene(scene_path: str | None, seed: int, n_views: int) -> dict:
         return {
             "rgb": np.stack([v.rgb for v in views]),
             "depth_u16": np.clip(np.round(depth / DEPTH_SCALE_M), 0, 65535).astype(np.uint16),
-            "mask": np.stack([world.instance_mask(v) for v in views]).astype(np.uint8),
+            "mask": np.stack([world.instance_mask(v) for v in rendered]).astype(np.uint8),
             "K": np.stack([v.K for v in views]).astype(np.float32),
             "T_world_cam": np.stack([v.T_world_cam for v in views]),
             "view_names": np.array([v.name for v in views]),
@@ -120,9 +136,8 @@ def shard_path(out: Path, k: int) -> Path:
     return out / f"shard_{k:05d}.npz"
 
 
-def write_shard(
-    out: Path, k: int, scene_path: str | None, seeds: list[int], n_views: int, progress=None
-) -> Path:
+def write_shard(out: Path, k: int, scene_path: str | None, seeds: list[int], n_views: int,
+                progress=None, shift=()) -> Path:  # fmt: skip
     """Render the scenes of shard k and write it atomically (tmp file + rename)."""
     import mujoco
 
@@ -131,7 +146,7 @@ def write_shard(
     per, kept, skipped = [], [], []
     for s in seeds:
         try:
-            per.append(render_scene(scene_path, s, n_views))
+            per.append(render_scene(scene_path, s, n_views, shift))
             kept.append(s)
         except mujoco.FatalError as e:
             # a rare sampled layout overflows MuJoCo's constraint arena: record it, go on
@@ -152,7 +167,7 @@ def write_shard(
         objects_json=np.array([p["objects_json"] for p in per]),
         seeds=np.array(kept, np.int64),
         skipped_seeds=np.array(skipped, np.int64),
-        classes=np.array(sorted(vocab.classes)),
+        classes=np.array(class_order(vocab)),
         colors=np.array(sorted(vocab.colors)),
         depth_scale_m=np.float64(DEPTH_SCALE_M),
         format_version=np.int32(FORMAT_VERSION),
@@ -166,8 +181,8 @@ def write_shard(
 
 def _worker(job) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    out, k, scene_path, seeds, n_views = job
-    write_shard(Path(out), k, scene_path, seeds, n_views)
+    out, k, scene_path, seeds, n_views, shift = job
+    write_shard(Path(out), k, scene_path, seeds, n_views, shift=shift)
     return len(seeds)
 
 
@@ -182,6 +197,7 @@ def generate(
     show_progress: bool = True,
     use_ray: bool = False,
     ray_address: str | None = None,
+    shift: tuple[str, ...] = (),
 ) -> list[Path]:
     """Write (or complete) a dataset; returns the shard paths. See the module docstring."""
     from tqdm import tqdm
@@ -203,10 +219,13 @@ def generate(
         "seed": seed,
         "shard_size": shard_size,
     }
+    if shift:  # absent for in-distribution data, so earlier manifests still resume
+        params["shift"] = list(shift)
     man = out / "manifest.json"
     if man.exists():
         old = json.loads(man.read_text())
-        diff = {k: (old.get(k), v) for k, v in params.items() if old.get(k) != v}
+        keys = [*params, *(["shift"] if "shift" not in params else [])]
+        diff = {k: (old.get(k), params.get(k)) for k in keys if old.get(k) != params.get(k)}
         if diff:
             raise ValueError(
                 f"{man}: existing dataset was made with other parameters "
@@ -218,13 +237,14 @@ def generate(
     for k in range(n_shards):
         if not shard_path(out, k).exists():
             seeds = [seed + i for i in range(k * shard_size, min(n_scenes, (k + 1) * shard_size))]
-            jobs.append((str(out), k, scene_path, seeds, n_views))
+            jobs.append((str(out), k, scene_path, seeds, n_views, tuple(shift)))
     todo = sum(len(j[3]) for j in jobs)
     bar = tqdm(total=n_scenes, initial=n_scenes - todo, unit="scene", disable=not show_progress)
     try:
         if workers == 1 and not use_ray:
             for job in jobs:
-                write_shard(Path(job[0]), job[1], job[2], job[3], job[4], progress=bar.update)
+                write_shard(Path(job[0]), job[1], job[2], job[3], job[4], progress=bar.update,
+                            shift=job[5])  # fmt: skip
         else:  # a shard per task: a process pool, or Ray tasks (sim.executors)
             for _, n in map_unordered(
                 _worker, jobs, workers, ray_address=ray_address, use_ray=use_ray

@@ -87,20 +87,17 @@ def read_object_state(
 
 
 def obstacle_outlines(states, exclude: str) -> np.ndarray:
-    """Plan-view true outlines (M, 2) [m] of every object state but ``exclude``: circles for
+    """Plan-view true outlines (M, 3) [m] of every object state but ``exclude``: circles for
     round classes, the object-frame extent rectangle for the others (a mug's includes its
-    handle). What the oracle tells the grasp planner about the neighbours."""
+    handle), each point with the height of that object's top. What the oracle tells the grasp
+    planner about the neighbours."""
 
     round_classes = set(PickConfig().round_classes) | set(PickConfig().rim_classes)
-    pts = [
-        outline_points_xy(
-            s.center_world[:2],
-            s.T_world_obj[:2, 0],
-            float(s.size_m[0]),
-            float(s.size_m[1]),
-            s.cls in round_classes,
-        )  # fmt: skip
-        for s in states
-        if s.name != exclude
-    ]
-    return np.concatenate(pts) if pts else np.zeros((0, 2))
+    pts = []
+    for s in states:
+        if s.name == exclude:
+            continue
+        xy = outline_points_xy(s.center_world[:2], s.T_world_obj[:2, 0], float(s.size_m[0]),
+                               float(s.size_m[1]), s.cls in round_classes)  # fmt: skip
+        pts.append(np.column_stack([xy, np.full(len(xy), float(s.aabb_max_world[2]))]))
+    return np.concatenate(pts) if pts else np.zeros((0, 3))

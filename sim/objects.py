@@ -10,167 +10,82 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from sim.shapes import BUILDERS, GeomSpec, quat_axis_angle
+
 
 class VocabularyError(ValueError):
     """The vocabulary file is malformed (names the file and the field)."""
 
 
-@dataclass(frozen=True)
-class GeomSpec:
-    """One primitive in the object frame. size follows MuJoCo (half sizes; cylinder: r, half-h)."""
-
-    kind: str  # "box" | "cylinder" | "sphere" | "capsule"
-    size: tuple[float, ...]
-    pos: tuple[float, float, float]
-    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # w x y z
-
-    @property
-    def volume_m3(self) -> float:
-        s = self.size
-        if self.kind == "box":
-            return 8.0 * s[0] * s[1] * s[2]
-        if self.kind == "sphere":
-            return 4.0 / 3.0 * math.pi * s[0] ** 3
-        if self.kind == "cylinder":
-            return math.pi * s[0] ** 2 * 2.0 * s[1]
-        return math.pi * s[0] ** 2 * 2.0 * s[1] + 4.0 / 3.0 * math.pi * s[0] ** 3
+KINDS = ("base", "novel", "distractor")
 
 
 @dataclass(frozen=True)
 class ClassSpec:
+    """kind: ``base`` (the trained world), ``novel`` (outside it, still named by words) or
+    ``distractor`` (no word names it); variation: shape parameter -> (min, max) factor."""
+
     name: str
     synonyms: tuple[str, ...]
     mass_kg: float
     size_range: tuple[float, float]
     shape: dict
     grasp: dict
+    kind: str = "base"
+    variation: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Vocabulary:
     colors: dict  # name -> (r, g, b) in [0, 1]
     color_synonyms: dict  # name -> tuple of synonyms
-    classes: dict  # name -> ClassSpec
+    classes: dict  # name -> ClassSpec (every kind)
     source: str
 
     def color_rgb(self, name: str) -> tuple[float, float, float]:
         return self.colors[name]
 
-
-def _quat_axis_angle(axis: tuple[float, float, float], angle_rad: float) -> tuple[float, ...]:
-    a = np.asarray(axis, float) / np.linalg.norm(axis)
-    s = math.sin(angle_rad / 2.0)
-    return (math.cos(angle_rad / 2.0), a[0] * s, a[1] * s, a[2] * s)
+    def of_kind(self, *kinds: str) -> tuple[str, ...]:
+        """Class names of these kinds, sorted (``of_kind("base")``: the trained world's)."""
+        return tuple(sorted(c for c, s in self.classes.items() if s.kind in kinds))
 
 
-def _quat_mul(q1: tuple[float, ...], q2: tuple[float, ...]) -> tuple[float, ...]:
-    w1, x1, y1, z1 = q1
-    w2, x2, y2, z2 = q2
-    return (
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    )
-
-
-def _ring(n: int, r_bottom: float, r_top: float, z0: float, z1: float, wall: float) -> list:
-    """n boxes forming a (possibly flared) wall between radii r_bottom (z0) and r_top (z1)."""
-    tilt = math.atan2(r_top - r_bottom, z1 - z0)
-    slant = math.hypot(r_top - r_bottom, z1 - z0)
-    r_mid = 0.5 * (r_bottom + r_top)
-    # tangential half width covers the polygon at the wider end so no gaps open up
-    half_t = max(r_bottom, r_top) * math.tan(math.pi / n) + 0.5 * wall
-    lift = 0.5 * wall * abs(math.sin(tilt))  # a tilted box's lower corner must not dip below z0
-    geoms = []
-    for k in range(n):
-        phi = 2.0 * math.pi * k / n
-        q_yaw = _quat_axis_angle((0, 0, 1), phi)
-        q = _quat_mul(q_yaw, _quat_axis_angle((0, 1, 0), tilt))  # flare outwards
-        pos = (r_mid * math.cos(phi), r_mid * math.sin(phi), 0.5 * (z0 + z1) + lift)
-        geoms.append(GeomSpec("box", (0.5 * wall, half_t, 0.5 * slant), pos, q))
-    return geoms
-
-
-def _vessel(p: dict) -> list:
-    """Bowl or plate: a base disc plus a flared wall."""
-    base = GeomSpec("cylinder", (p["radius_base"], 0.5 * p["bottom"]), (0, 0, 0.5 * p["bottom"]))
-    wall = p["wall"]
-    z0 = 0.5 * p["bottom"]  # walls start above the table so only the base disc rests on it
-    r_bot = p["radius_base"] - 0.5 * wall
-    r_top = p["radius_top"] - 0.5 * wall
-    r0 = r_bot + (r_top - r_bot) * z0 / p["height"]
-    return [base] + _ring(16, r0, r_top, z0, p["height"], wall)
-
-
-def _mug(p: dict) -> list:
-    r, h, w, b = p["radius"], p["height"], p["wall"], p["bottom"]
-    geoms = [GeomSpec("cylinder", (r, 0.5 * b), (0, 0, 0.5 * b))]
-    geoms += _ring(16, r - 0.5 * w, r - 0.5 * w, b, h, w)
-    # handle: three capsules on +x forming a squared loop
-    reach, hh, hr = p["handle_reach"], p["handle_height"], p["handle_radius"]
-    zc = 0.5 * h
-    xo = r + reach - hr
-    ycap = (0, 1, 0)
-    q_x = _quat_axis_angle(ycap, math.pi / 2)  # capsule axis along x
-    for z in (zc - 0.5 * hh + hr, zc + 0.5 * hh - hr):
-        geoms.append(
-            GeomSpec("capsule", (hr, 0.5 * (xo - r + 0.5 * w)), (0.5 * (xo + r), 0, z), q_x)
-        )
-    geoms.append(GeomSpec("capsule", (hr, 0.5 * hh - hr), (xo, 0, zc)))
-    return geoms
-
-
-def _bottle(p: dict) -> list:
-    z = 0.0
-    geoms = []
-    for r_key, h_key in (
-        ("radius", "body_height"),
-        ("shoulder_radius", "shoulder_height"),
-        ("neck_radius", "neck_height"),
-        ("cap_radius", "cap_height"),
-    ):
-        h = p[h_key]
-        geoms.append(GeomSpec("cylinder", (p[r_key], 0.5 * h), (0, 0, z + 0.5 * h)))
-        z += h
-    return geoms
-
-
-_BUILDERS = {
-    "mug": _mug,
-    "bowl": _vessel,
-    "plate": _vessel,
-    "cube": lambda p: [GeomSpec("box", (p["edge"] / 2,) * 3, (0, 0, p["edge"] / 2))],
-    "ball": lambda p: [GeomSpec("sphere", (p["radius"],), (0, 0, p["radius"]))],
-    "can": lambda p: [
-        GeomSpec("cylinder", (p["radius"], p["height"] / 2), (0, 0, p["height"] / 2))
-    ],
-    "bottle": _bottle,
-    "box": lambda p: [
-        GeomSpec(
-            "box",
-            (p["length"] / 2, p["width"] / 2, p["height"] / 2),
-            (0, 0, p["height"] / 2),
-        )
-    ],
-}
-
-
-def class_geoms(spec: ClassSpec, size: float = 1.0) -> tuple[GeomSpec, ...]:
-    """The primitives of one object of class ``spec`` scaled uniformly by ``size``."""
-    shape = {k: float(v) * size for k, v in spec.shape.items()}
+def class_geoms(spec: ClassSpec, size: float = 1.0, factors=()) -> tuple[GeomSpec, ...]:
+    """The primitives of one object of class ``spec`` scaled uniformly by ``size``, its shape
+    parameters also scaled by ``factors`` ((name, factor) pairs; see ``variation``)."""
+    f = dict(factors)
+    shape = {k: float(v) * size * f.get(k, 1.0) for k, v in spec.shape.items()}
     try:
-        geoms = _BUILDERS[spec.name](shape)
+        geoms = BUILDERS[spec.name](shape)
     except KeyError as e:
         raise VocabularyError(f"class {spec.name!r}: shape parameter {e} missing") from e
     return tuple(geoms)
+
+
+def object_geoms(obj, vocab: Vocabulary) -> tuple[GeomSpec, ...]:
+    """The primitives of one ObjectSpec (its class, size and shape factors)."""
+    return class_geoms(vocab.classes[obj.cls], obj.size, obj.shape)
+
+
+SUPPORT_CLASSES = ("plate", "bowl", "box")
+
+
+def support_surface(spec: ClassSpec, size: float = 1.0) -> tuple[float, float] | None:
+    """(height [m] of the surface another object rests on, radius [m] of the disc on it that a
+    resting footprint must stay inside), or None for a class nothing is stacked on."""
+    p = spec.shape
+    if spec.name in ("plate", "bowl"):
+        return p["bottom"] * size, (p["radius_base"] - p["wall"]) * size
+    if spec.name == "box":
+        return p["height"] * size, 0.5 * min(p["length"], p["width"]) * size
+    return None
 
 
 def quat_to_mat(q: tuple[float, ...] | np.ndarray) -> np.ndarray:
@@ -260,25 +175,38 @@ def load_vocabulary(path: str | None = None) -> Vocabulary:
         colors = {str(k): tuple(float(c) for c in v["rgb"]) for k, v in doc["colors"].items()}
         color_syn = {str(k): tuple(v.get("synonyms", [])) for k, v in doc["colors"].items()}
         classes = {}
-        for name, c in doc["classes"].items():
-            classes[str(name)] = ClassSpec(
-                name=str(name),
-                synonyms=tuple(c.get("synonyms", [])),
-                mass_kg=float(c["mass_kg"]),
-                size_range=(float(c["size_range"][0]), float(c["size_range"][1])),
-                shape=dict(c["shape"]),
-                grasp=dict(c.get("grasp", {})),
-            )
+        variation = doc.get("variation") or {}
+        sections = (("base", "classes"), ("novel", "novel_classes"), ("distractor", "distractors"))
+        for kind, key in sections:
+            for name, c in (doc.get(key) or {}).items():
+                if str(name) in classes:
+                    raise ValueError(f"class {name!r} defined twice")
+                classes[str(name)] = ClassSpec(
+                    name=str(name),
+                    synonyms=tuple(c.get("synonyms", [])),
+                    mass_kg=float(c["mass_kg"]),
+                    size_range=(float(c["size_range"][0]), float(c["size_range"][1])),
+                    shape=dict(c["shape"]),
+                    grasp=dict(c.get("grasp", {})),
+                    kind=kind,
+                    variation={
+                        str(k): (float(v[0]), float(v[1]))
+                        for k, v in (variation.get(name) or {}).items()
+                    },  # fmt: skip
+                )
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as e:
         raise VocabularyError(f"{src}: malformed vocabulary ({type(e).__name__}: {e})") from e
     for name, rgb in colors.items():
         if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
             raise VocabularyError(f"{src}: colors.{name}.rgb must be 3 values in [0, 1]")
-    for name in classes:
-        if name not in _BUILDERS:
+    for name, c in classes.items():
+        if name not in BUILDERS:
             raise VocabularyError(
-                f"{src}: classes.{name} has no shape builder; known: {sorted(_BUILDERS)}"
+                f"{src}: classes.{name} has no shape builder; known: {sorted(BUILDERS)}"
             )
+        stray = set(c.variation) - set(c.shape)
+        if stray:
+            raise VocabularyError(f"{src}: variation.{name}: {sorted(stray)} are no shape keys")
     return Vocabulary(colors, color_syn, classes, str(src))
 
 
@@ -322,7 +250,7 @@ def add_object_body(
     Geoms are named ``{name}_g{k}`` in the order of ``class_geoms``. The body rests at xy [m] on
     the table top (z = 0) with yaw_deg, which is also its free joint's qpos0.
     """
-    q = _quat_axis_angle((0, 0, 1), math.radians(yaw_deg))
+    q = quat_axis_angle((0, 0, 1), math.radians(yaw_deg))
     body = worldbody.add("body", name=name, pos=[xy[0], xy[1], 0.0], quat=list(q))
     body.add("freejoint", name=f"{name}_free")
     for k, g in enumerate(object_geom_params(spec, rgb, size)):
@@ -338,8 +266,11 @@ def add_object_to_spec(
     size: float = 1.0,
     xy: tuple[float, float] = (0.0, 0.0),
     yaw_deg: float = 0.0,
+    z_m: float = 0.0,
+    material: str | None = None,
 ):
-    """The same object as ``add_object_body`` added to a ``mujoco.MjSpec`` worldbody."""
+    """The same object as ``add_object_body`` added to a ``mujoco.MjSpec`` worldbody, its
+    body frame at height z_m [m] (another object's surface), its geoms with ``material``."""
     import mujoco
 
     types = {
@@ -348,11 +279,13 @@ def add_object_to_spec(
         "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
         "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
     }
-    q = _quat_axis_angle((0, 0, 1), math.radians(yaw_deg))
-    body = worldbody.add_body(name=name, pos=[xy[0], xy[1], 0.0], quat=list(q))
+    q = quat_axis_angle((0, 0, 1), math.radians(yaw_deg))
+    body = worldbody.add_body(name=name, pos=[xy[0], xy[1], z_m], quat=list(q))
     body.add_freejoint(name=f"{name}_free")
     for k, g in enumerate(object_geom_params(spec, rgb, size)):
         kind = g.pop("kind")
         g["size"] = (g["size"] + [0.0, 0.0])[:3]
+        if material is not None:
+            g["material"] = material  # its specular and shininess; rgba still wins
         body.add_geom(name=f"{name}_g{k}", type=types[kind], **g)
     return body

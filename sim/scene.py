@@ -17,8 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.appearance import FINISHES, in_shade_range
 from sim.cameras import CameraSpec
-from sim.objects import Vocabulary, class_geoms, footprint_radius_m, load_vocabulary
+from sim.objects import (
+    SUPPORT_CLASSES,
+    Vocabulary,
+    class_geoms,
+    footprint_radius_m,
+    load_vocabulary,
+    object_geoms,
+    support_surface,
+)
+from sim.sensor import SensorSpec
 
 PICK_X_M = (0.40, 0.90)  # pickable area in the base frame [m]
 PICK_Y_M = (-0.40, 0.40)
@@ -58,6 +68,7 @@ class LightSpec:
     diffuse: float = 0.6
     directional: bool = True
     castshadow: bool = False
+    rgb: tuple[float, float, float] = (1.0, 1.0, 1.0)  # light colour (multiplies diffuse)
 
 
 @dataclass(frozen=True)
@@ -72,7 +83,13 @@ class RenderSpec:
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One object: xy [m] of the footprint centre in the base frame, yaw [deg], size = scale."""
+    """One object: xy [m] of the footprint centre in the base frame, yaw [deg], size = scale.
+
+    rgb: a shade of its colour name (linear RGB in [0, 1]; None = the name's own rgb, see
+    sim/appearance.py for the shades each name allows); finish: "matte" or "glossy";
+    on: the name of an object (plate, bowl, box) it rests on or in, instead of the table;
+    shape: factors on some of its class's shape parameters, within the class's ``variation``.
+    """
 
     name: str
     cls: str
@@ -80,6 +97,10 @@ class ObjectSpec:
     xy: tuple[float, float]
     yaw_deg: float = 0.0
     size: float = 1.0
+    rgb: tuple[float, float, float] | None = None
+    finish: str = "matte"
+    on: str | None = None
+    shape: tuple[tuple[str, float], ...] = ()  # (parameter, factor): see objects.yaml variation
 
 
 @dataclass(frozen=True)
@@ -110,6 +131,7 @@ class SceneConfig:
     sample: SampleSpec | None = None
     robot: bool = True
     timestep_s: float = 0.002
+    sensor: SensorSpec | None = None  # None: exact images, depth and calibration
 
     def __post_init__(self) -> None:
         names = [c.name for c in self.cameras]
@@ -131,7 +153,7 @@ class SceneConfig:
 
 
 def object_radius_m(obj: ObjectSpec, vocab: Vocabulary) -> float:
-    return footprint_radius_m(class_geoms(vocab.classes[obj.cls], obj.size))
+    return footprint_radius_m(object_geoms(obj, vocab))
 
 
 def validate_objects(objects: tuple[ObjectSpec, ...], source: str, vocab: Vocabulary) -> None:
@@ -165,12 +187,27 @@ def validate_objects(objects: tuple[ObjectSpec, ...], source: str, vocab: Vocabu
         lo, hi = vocab.classes[o.cls].size_range
         if not lo <= o.size <= hi:
             raise SceneError(source, f"{f}.size", f"{o.size} outside [{lo}, {hi}] for {o.cls}")
+        var = vocab.classes[o.cls].variation
+        for k, v in o.shape:
+            if k not in var or not var[k][0] - 1e-9 <= v <= var[k][1] + 1e-9:
+                allowed = {n: list(r) for n, r in var.items()} or "none for this class"
+                raise SceneError(source, f"{f}.shape.{k}", f"{v} not allowed; allowed: {allowed}")
+        if o.finish not in FINISHES:
+            raise SceneError(source, f"{f}.finish", f"{o.finish!r} unknown; allowed: {FINISHES}")
+        if o.rgb is not None and not in_shade_range(o.color, vocab.colors[o.color], o.rgb):
+            raise SceneError(
+                source, f"{f}.rgb", f"{list(o.rgb)} is not a shade of {o.color} "
+                "(ranges: sim/appearance.py SHADES)",
+            )  # fmt: skip
     radii = [object_radius_m(o, vocab) for o in objects]
+    _validate_supports(objects, radii, source, vocab)
     for i, a in enumerate(objects):
         for j in range(i):
             b = objects[j]
+            if a.on == b.name or b.on == a.name or (a.on != b.on and (a.on or b.on)):
+                continue  # one rests on the other, or they stand on different surfaces
             d = math.dist(a.xy, b.xy)
-            if d < radii[i] + radii[j]:
+            if d < radii[i] + radii[j] - 1e-6:  # touching footprints are allowed
                 raise SceneError(
                     source,
                     f"objects[{i}].xy",
@@ -178,6 +215,32 @@ def validate_objects(objects: tuple[ObjectSpec, ...], source: str, vocab: Vocabu
                     f"centres {d:.3f} m apart, footprints need "
                     f"{radii[i] + radii[j]:.3f} m",
                 )
+
+
+def _validate_supports(objects, radii, source: str, vocab: Vocabulary) -> None:
+    """An object ``on`` another rests wholly inside that support's surface, one level deep."""
+    by_name = {o.name: k for k, o in enumerate(objects)}
+    for i, o in enumerate(objects):
+        if o.on is None:
+            continue
+        f = f"objects[{i}].on"
+        k = by_name.get(o.on)
+        if k is None or k == i:
+            raise SceneError(source, f, f"{o.on!r} is not another object of the scene")
+        s = objects[k]
+        surf = support_surface(vocab.classes[s.cls], s.size)
+        if surf is None:
+            raise SceneError(
+                source, f, f"{o.on!r} is a {s.cls}; objects rest only on {list(SUPPORT_CLASSES)}"
+            )
+        if s.on is not None:
+            raise SceneError(source, f, f"{o.on!r} itself rests on {s.on!r} (one level only)")
+        room = surf[1] - radii[i] - math.dist(o.xy, s.xy)
+        if room < -1e-3:
+            raise SceneError(
+                source, f"objects[{i}].xy", f"{o.name!r} does not fit on {o.on!r}: its footprint "
+                f"leaves the {surf[1]:.3f} m support disc by {-room:.3f} m",
+            )  # fmt: skip
 
 
 def sample_objects(
@@ -247,6 +310,23 @@ def resolve_objects(cfg: SceneConfig, seed: int | None = None) -> SceneConfig:
     vocab = load_vocabulary()
     drawn = sample_objects(cfg.sample, np.random.default_rng(s), vocab, cfg.objects)
     return cfg.with_objects(cfg.objects + drawn)
+
+
+STACK_CLEARANCE_M = 0.001  # a stacked object starts this far above its support's surface
+
+
+def start_heights(objects, vocab) -> dict[str, float]:
+    """Height [m] of each object's body frame before settling: 0 on the table, the support's
+    surface (plus STACK_CLEARANCE_M) for an object ``on`` another."""
+    by_name = {o.name: o for o in objects}
+    out = {}
+    for o in objects:
+        if o.on is None:
+            out[o.name] = 0.0
+        else:
+            s = by_name[o.on]
+            out[o.name] = support_surface(vocab.classes[s.cls], s.size)[0] + STACK_CLEARANCE_M
+    return out
 
 
 def default_scene_path() -> Path:

@@ -5,6 +5,7 @@ The schema is documented by ``scenes/tabletop.yaml`` and the dataclasses in ``si
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from sim.scene import (
     default_scene_path,
     validate_objects,
 )
+from sim.sensor import CalibrationError, ColorNoise, DepthNoise, SensorSpec
 
 
 class _Parser:
@@ -70,9 +72,10 @@ class _Parser:
             raise self.err(f, f"must be a non-empty string, got {v!r}")
         return v
 
-    def names(self, v, f: str, allowed) -> tuple[str, ...]:
+    def names(self, v, f: str, allowed, every=None) -> tuple[str, ...]:
+        """'all' (``every``, default all of ``allowed``) or a list of allowed names."""
         if v == "all":
-            return tuple(sorted(allowed))
+            return tuple(sorted(allowed if every is None else every))
         if not isinstance(v, list) or not v:
             raise self.err(f, f"must be 'all' or a non-empty list from {sorted(allowed)}")
         for i, x in enumerate(v):
@@ -81,8 +84,13 @@ class _Parser:
         return tuple(v)
 
 
+_SHAPE_KEYS = sorted({k for c in load_vocabulary().classes.values() for k in c.shape})
+
+
 def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
-    d = p.mapping(d, f, {"name", "class", "color", "xy", "yaw_deg", "size"})
+    keys = {"name", "class", "color", "xy", "yaw_deg", "size", "rgb", "finish", "on", "shape"}
+    d = p.mapping(d, f, keys)
+    shape = p.mapping(d.get("shape") or {}, f"{f}.shape", set(_SHAPE_KEYS))
     for k in ("name", "class", "color", "xy"):
         if k not in d:
             raise p.err(f"{f}.{k}", "required")
@@ -93,7 +101,40 @@ def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
         xy=p.vec(d["xy"], f"{f}.xy", 2),
         yaw_deg=p.num(d.get("yaw_deg", 0.0), f"{f}.yaw_deg", -360.0, 360.0),
         size=p.num(d.get("size", 1.0), f"{f}.size", 0.1, 10.0),
+        rgb=p.vec(d["rgb"], f"{f}.rgb", 3, 0.0, 1.0) if "rgb" in d else None,
+        finish=p.string(d.get("finish", "matte"), f"{f}.finish"),
+        on=p.string(d["on"], f"{f}.on") if d.get("on") is not None else None,
+        shape=tuple(
+            (str(k), p.num(v, f"{f}.shape.{k}", 0.1, 10.0)) for k, v in sorted(shape.items())
+        ),
     )
+
+
+_SENSOR_PARTS = {"depth": DepthNoise, "color": ColorNoise, "calibration": CalibrationError}
+
+
+def parse_sensor(p: _Parser, d) -> SensorSpec | None:
+    """``sensor: {depth, color, calibration, mounted_blur_px}``: each part true (the defaults of
+    sim.sensor), false, or a mapping overriding some of its fields (numbers); no section = exact
+    images."""
+    if d is None:
+        return None
+    d = p.mapping(d, "sensor", set(_SENSOR_PARTS) | {"mounted_blur_px"})
+    parts = {}
+    for key, cls in _SENSOR_PARTS.items():
+        v = d.get(key, False)
+        f = f"sensor.{key}"
+        if v is False or v is None:
+            parts[key] = None
+        elif v is True:
+            parts[key] = cls()
+        else:
+            fields = {x.name for x in dataclasses.fields(cls)}
+            v = p.mapping(v, f, fields)
+            parts[key] = cls(**{k: p.num(x, f"{f}.{k}", 0.0) for k, x in v.items()})
+    blur = p.num(d.get("mounted_blur_px", 2.5), "sensor.mounted_blur_px", 0.0, 50.0)
+    spec = SensorSpec(**parts, mounted_blur_px=blur)
+    return None if spec.exact else spec
 
 
 def parse_objects(items, source: str, field_prefix: str = "objects") -> tuple[ObjectSpec, ...]:
@@ -155,7 +196,18 @@ def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
     doc = p.mapping(
         doc,
         "",
-        {"name", "table", "lights", "render", "cameras", "objects", "sample", "robot", "physics"},
+        {
+            "name",
+            "table",
+            "lights",
+            "render",
+            "cameras",
+            "objects",
+            "sample",
+            "robot",
+            "physics",
+            "sensor",
+        },  # fmt: skip
     )
     t = p.mapping(
         doc.get("table", {}),
@@ -193,7 +245,7 @@ def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
     lights = []
     for i, ld in enumerate(doc.get("lights", []) or []):
         f = f"lights[{i}]"
-        ld = p.mapping(ld, f, {"name", "pos", "dir", "diffuse", "directional", "castshadow"})
+        ld = p.mapping(ld, f, {"name", "pos", "dir", "diffuse", "directional", "castshadow", "rgb"})
         lights.append(
             LightSpec(
                 name=p.string(ld.get("name", f"light{i}"), f"{f}.name"),
@@ -202,6 +254,7 @@ def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
                 diffuse=p.num(ld.get("diffuse", 0.6), f"{f}.diffuse", 0.0, 1.0),
                 directional=bool(ld.get("directional", True)),
                 castshadow=bool(ld.get("castshadow", False)),
+                rgb=p.vec(ld.get("rgb", [1.0, 1.0, 1.0]), f"{f}.rgb", 3, 0.0, 1.0),
             )
         )
     cams = doc.get("cameras", [])
@@ -226,7 +279,9 @@ def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
             raise p.err("sample.count", f"{s['count']} must be integers [min, max], min <= max")
         sample = SampleSpec(
             count=(int(cnt[0]), int(cnt[1])),
-            classes=p.names(s.get("classes", "all"), "sample.classes", vocab.classes),
+            classes=p.names(
+                s.get("classes", "all"), "sample.classes", vocab.classes, vocab.of_kind("base")
+            ),  # fmt: skip
             colors=p.names(s.get("colors", "all"), "sample.colors", vocab.colors),
             seed=p.integer(s.get("seed", 0), "sample.seed", 0, 2**63 - 1),
             min_gap_m=p.num(s.get("min_gap_m", 0.02), "sample.min_gap_m", 0.0, 0.3),
@@ -251,6 +306,7 @@ def scene_from_dict(doc, source: str = "<dict>") -> SceneConfig:
         sample=sample,
         robot=robot,
         timestep_s=p.num(phys.get("timestep_s", 0.002), "physics.timestep_s", 1e-4, 0.01),
+        sensor=parse_sensor(p, doc.get("sensor")),
     )
 
 

@@ -16,19 +16,22 @@ import numpy as np
 
 from perception.capture import Capture, View
 from sim import robot_model as rm
+from sim.appearance import FINISH_MATERIAL
 from sim.arena import base_model
 from sim.cameras import RenderedView, RendererPool, T_world_cam_from_mj
 from sim.ground_truth import ObjectState, read_object_state
 from sim.objects import (
     add_object_to_spec,
-    class_geoms,
     geoms_aabb,
     load_vocabulary,
+    object_geoms,
 )
-from sim.scene import SceneConfig, resolve_objects
+from sim.scene import SceneConfig, resolve_objects, start_heights
 from sim.scene_yaml import load_scene
+from sim.sensor import sense
 
 SETTLE_S = 0.2  # objects are placed on the table exactly; this lets contacts come to rest
+SETTLE_STACKED_S = 0.6  # an object dropped 1 mm onto another needs longer to come to rest
 
 
 class SimCapture(NamedTuple):
@@ -59,17 +62,25 @@ class World:
         self._vocab = load_vocabulary()
         base = base_model(dataclasses.replace(cfg, objects=(), sample=None))
         spec = mujoco.MjSpec.from_string(base.xml, assets=base.assets)
+        for finish, (specular, shininess, reflectance) in FINISH_MATERIAL.items():
+            spec.add_material(
+                name=f"finish_{finish}", specular=specular, shininess=shininess,
+                reflectance=reflectance,
+            )  # fmt: skip
+        self._start_z = start_heights(cfg.objects, self._vocab)
         for o in cfg.objects:
-            cls, rgb = self._vocab.classes[o.cls], self._vocab.colors[o.color]
-            add_object_to_spec(spec.worldbody, o.name, cls, rgb, o.size, o.xy, o.yaw_deg)
+            cls = self._vocab.classes[o.cls]
+            rgb = o.rgb if o.rgb is not None else self._vocab.colors[o.color]
+            add_object_to_spec(
+                spec.worldbody, o.name, cls, rgb, o.size, o.xy, o.yaw_deg,
+                self._start_z[o.name], f"finish_{o.finish}",
+            )  # fmt: skip
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         m = self.model
         self.has_robot = base.robot_base is not None
         self.objects = cfg.objects
-        self._obj_geoms = {
-            o.name: class_geoms(self._vocab.classes[o.cls], o.size) for o in cfg.objects
-        }
+        self._obj_geoms = {o.name: object_geoms(o, self._vocab) for o in cfg.objects}
         self._obj_body = {
             o.name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, o.name) for o in cfg.objects
         }
@@ -82,8 +93,10 @@ class World:
         }
         self.id_to_name = {i + 1: o.name for i, o in enumerate(cfg.objects)}
         self._geom_to_instance = np.zeros(m.ngeom + 1, np.int32)  # index geom_id + 1
+        self._geom_glossy = np.zeros(m.ngeom + 1, bool)
         for i, o in enumerate(cfg.objects):
             self._geom_to_instance[self._obj_geom_ids[o.name] + 1] = i + 1
+            self._geom_glossy[self._obj_geom_ids[o.name] + 1] = o.finish == "glossy"
         self.table_geom_ids = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "table_top")], int
         )
@@ -97,6 +110,7 @@ class World:
         self._robot_setup(base.robot_base)
         self._renderers: RendererPool | None = None  # GL context made on the first render
         self._rest_z: dict[str, float] = {}
+        self._captures = 0
         self.reset()
 
     def _robot_setup(self, base_body: str | None) -> None:
@@ -147,11 +161,13 @@ class World:
         for o in self.objects:
             a = self._obj_qpos[o.name]
             yaw = math.radians(o.yaw_deg)
-            d.qpos[a : a + 7] = [o.xy[0], o.xy[1], 0.0, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+            z = self._start_z[o.name]
+            d.qpos[a : a + 7] = [o.xy[0], o.xy[1], z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
         if self.has_robot:
             self._rm.apply_home(m, d)  # arm at home, gripper open
         mujoco.mj_forward(m, d)
-        self.step(int(round(SETTLE_S / m.opt.timestep)))
+        settle = SETTLE_STACKED_S if any(o.on for o in self.objects) else SETTLE_S
+        self.step(int(round(settle / m.opt.timestep)))
         d.time = 0.0
         mujoco.mj_forward(m, d)
         self._rest_z = {o.name: float(self._center_world(o.name)[2]) for o in self.objects}
@@ -362,9 +378,25 @@ class World:
         """(H, W) int32 instance ids (0 = background) of a rendered view."""
         return self._geom_to_instance[view.geom_id + 1]
 
+    def sensed(self, v: RenderedView) -> View:
+        """The view as the scene's sensor model reports it (exact without one). Noise is drawn
+        anew for every capture; a camera's calibration error is drawn once per world."""
+        if self.config.sensor is None:
+            return View(v.name, v.rgb, v.depth_m, v.K, v.T_world_cam)
+        self._captures += 1
+        glossy = self._geom_glossy[v.geom_id + 1]
+        rgb, depth, K, T = sense(v.rgb, v.depth_m, v.K, v.T_world_cam, self.config.sensor,
+                                 self.seed or 0, self._captures, v.name, glossy,
+                                 self._is_mounted(v.name))  # fmt: skip
+        return View(v.name, rgb, depth, K, T)
+
+    def _is_mounted(self, name: str) -> bool:
+        spec = self._cams[name][1] if name in self._cams else None
+        return spec is not None and spec.mount is not None
+
     def to_capture(self, views: tuple[RenderedView, ...]) -> SimCapture:
         cap = Capture(
-            tuple(View(v.name, v.rgb, v.depth_m, v.K, v.T_world_cam) for v in views),
+            tuple(self.sensed(v) for v in views),
             frame="world",
             meta={
                 "scene": self.config.name,

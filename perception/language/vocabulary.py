@@ -3,8 +3,9 @@
 Data that scenes, perception (the training and validation splits, the WordNet lexicon's
 evaluation) and episodes share, read from ``scenes/objects.yaml``. Held out from training
 (``held_out_words``): the first synonym of every colour and class, or the words an entry lists
-under ``held_out`` (orange and green list none: see the note in that file). The training
-query phrasings and held-out colour-class combinations live with the training code
+under ``held_out`` (orange and green list none: see the note in that file). The novel classes
+(``novel_classes``) are words of the world outside training: only ``all_words`` has them.
+The training query phrasings and held-out colour-class combinations live with the training code
 (``perception/training/vocab.py``).
 """
 
@@ -30,6 +31,7 @@ class Vocabulary:
     color_synonyms: dict[str, tuple[str, ...]]
     class_synonyms: dict[str, tuple[str, ...]]
     held_out: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    novel_synonyms: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for c in self.colors:
@@ -80,11 +82,11 @@ class Vocabulary:
 
     def all_words(self) -> dict[str, dict[str, list[str]]]:
         """Every word of every concept, by kind (``{"colour": {"red": ["crimson", ...]},
-        "object": {...}}``): how the ground truth reads a command."""
-        return {
-            "colour": {c: list(self.color_synonyms[c]) for c in self.colors},
-            "object": {c: list(self.class_synonyms[c]) for c in self.classes},
-        }
+        "object": {...}}``), the novel classes (never trained on) included: how the ground
+        truth reads a command."""
+        objects = {c: list(self.class_synonyms[c]) for c in self.classes}
+        objects.update({c: list(w) for c, w in self.novel_synonyms.items()})
+        return {"colour": {c: list(self.color_synonyms[c]) for c in self.colors}, "object": objects}
 
     def held_out_words(self) -> tuple[str, ...]:
         """The words no training query contains, colours first."""
@@ -113,4 +115,5 @@ def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
         {c: tuple(raw["colors"][c].get("synonyms", ())) for c in colors},
         {c: tuple(raw["classes"][c].get("synonyms", ())) for c in classes},
         {c: tuple(e["held_out"]) for c, e in entries.items() if "held_out" in e},
+        {c: tuple(e.get("synonyms", ())) for c, e in (raw.get("novel_classes") or {}).items()},
     )

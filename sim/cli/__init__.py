@@ -20,6 +20,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "render": ("sim.cli.render", "render a scene's cameras and save the views"),
     "datagen": ("sim.cli.datagen", "generate multi-view training shards"),
     "bench-sim": ("sim.cli.bench_sim", "measure render speed, physics speed and geometry"),
+    "bench-world": (
+        "sim.cli.bench_world",
+        "shifted worlds: 640x480 render + sensor rate, dense physics, settling",
+    ),
     "bench-ik": (
         "manipulation.cli.bench_ik",
         "measure closed-form IK, mink IK and the pin/MuJoCo check",
@@ -53,6 +57,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "robot": ("manipulation.cli.robot", "plan (dry run) or --execute a language pick on a UR10e"),
     "episode": ("sim.cli.episode", "one language-commanded pick episode (default: the demo)"),
     "bench": ("sim.cli.bench", "run many episodes per perception mode and summarise them"),
+    "bench-robustness": (
+        "sim.cli.bench_robustness",
+        "every shift axis, the same perception modes: one robustness table",
+    ),
 }
 
 

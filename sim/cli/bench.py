@@ -9,9 +9,11 @@ from sim.executors import add_ray_argument
 
 
 def add_arguments(parser) -> None:
+    from sim.episodes.commands import PHRASINGS
     from sim.episodes.generate import HELD_OUT_SEED, TYPES
     from sim.episodes.modes import GEOMETRIES, MODES
     from sim.episodes.rig import RIGS
+    from sim.shift import CHOICES
 
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--episodes", type=Path, help="episode file (YAML)")
@@ -20,9 +22,18 @@ def add_arguments(parser) -> None:
     parser.add_argument("--types", default=",".join(TYPES), help="command types for --n")
     parser.add_argument(
         "--phrasing",
-        choices=("train", "val"),
-        default="train",
-        help="command words: train vocabulary, or val (held-out synonyms)",
+        choices=PHRASINGS,
+        default="names",
+        help="command words for --n: colour and class names (now and then a synonym), or "
+        "any synonym (e.g. 'crimson tea cup')",
+    )
+    parser.add_argument(
+        "--shift",
+        nargs="+",
+        default=["none"],
+        choices=CHOICES,
+        metavar="AXIS",
+        help=f"draw --n episodes from a shifted world: {', '.join(CHOICES)} (sim/shift.py)",
     )
     parser.add_argument("--perception", nargs="+", default=["trianguLang"], choices=MODES)
     parser.add_argument("--geometry", nargs="+", default=["calibrated"], choices=GEOMETRIES)
@@ -43,18 +54,27 @@ def run(args) -> int:
     from sim.episodes.spec import EpisodeSpecError
     from sim.episodes.summary import markdown
     from sim.executors import ExecutorError, connect_ray
+    from sim.shift import ShiftError, label, parse_axes
 
     if args.workers < 1 or (args.n is not None and args.n < 1):
         raise SystemExit("--workers and --n must be >= 1")
     args.out.mkdir(parents=True, exist_ok=True)
     types = tuple(t.strip() for t in args.types.split(",") if t.strip())
     try:
+        shift = parse_axes(args.shift)
+    except ShiftError as e:
+        print(f"error: {e}")
+        return 2
+    if shift and args.episodes is not None:
+        print("error: --shift draws --n episodes; an episode file carries its own shift")
+        return 2
+    try:
         for m in args.perception:  # fail fast on a missing checkpoint, before any episode
             if m != "oracle" and m != "trianguLang":
                 ModeSpec(m, args.geometry[0], args.checkpoints)
                 build_mode(ModeSpec(m, args.geometry[0], args.checkpoints))
         specs, gen_s = bench_specs(args.episodes, args.out, args.resume, args.n, args.seed,
-                                   types, args.phrasing)  # fmt: skip
+                                   types, shift, args.phrasing)  # fmt: skip
     except (PerceptionModeError, EpisodeSpecError) as e:
         print(f"error: {e}")
         return 2
@@ -71,7 +91,8 @@ def run(args) -> int:
         print(f"ray: connected to {args.ray} in {t_ray:.1f} s")
     res = run_bench(specs, args.perception, args.geometry, args.rig, args.hold_s, args.reports,
                     args.checkpoints, args.workers, args.threads, args.resume, args.out,
-                    source, use_ray=use_ray, ray_address=args.ray)  # fmt: skip
+                    source, use_ray=use_ray, ray_address=args.ray,
+                    shift=label(shift))  # fmt: skip
     print(markdown(res.doc))
     jsonl = args.out / "episodes.jsonl"
     print(

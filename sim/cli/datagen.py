@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from sim.datagen import generate
 from sim.executors import ExecutorError, add_ray_argument
+from sim.shift import CHOICES, ShiftError, parse_axes
 
 
 def add_arguments(parser) -> None:
@@ -19,15 +20,18 @@ def add_arguments(parser) -> None:
     parser.add_argument("--shard-size", type=int, default=100, help="scenes per shard")
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
     add_ray_argument(parser, "shards")
+    parser.add_argument("--shift", nargs="+", default=["none"], choices=CHOICES, metavar="AXIS",
+                        help=f"draw from a shifted world: {', '.join(CHOICES)}")  # fmt: skip
 
 
 def run(args) -> int:
     try:
+        shift = parse_axes(args.shift)
         paths = generate(
             args.out, args.scenes, args.views, args.seed, args.scene, args.shard_size,
-            args.workers, use_ray=args.ray is not None, ray_address=args.ray,
+            args.workers, use_ray=args.ray is not None, ray_address=args.ray, shift=shift,
         )  # fmt: skip
-    except ExecutorError as e:
+    except (ExecutorError, ShiftError) as e:
         print(f"error: {e}")
         return 2
     print(f"{len(paths)} shard(s) in {args.out}")

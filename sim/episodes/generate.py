@@ -6,11 +6,12 @@ absent) and draws scenes of ``scenes/tabletop_random.yaml`` with seeds ``seed + 
 ``HELD_OUT_SEED``, disjoint from the perception training data (datagen seeds 0.. for train and
 1,000,000.. for val; see perception/training/configs/sim.yaml).
 
-Commands come from ``perception.training.queries.sample_query`` (the GT-aware generator of the
-training code: qualifiers and relations are checked on the true centres with margins wider than
-the selection's tie margins, so the expected object is unambiguous), wrapped in a verb and
-optional politeness. Each is cross-checked with ``sim.episodes.grounding`` (the oracle): a
-command whose ground-truth grounding disagrees is skipped.
+``shift`` (sim/shift.py) draws the scene from a shifted world: the object-level axes change the
+objects listed in the episode, the scene-level axes are stored as ``shift: {axes, seed}``.
+
+Commands come from ``sim.episodes.commands`` (hand-written phrasings, no training template),
+each checked against the ground truth's own reading, so the expected object is unambiguous. A
+command naming a box that carries another object expects the typed refusal ``blocked``.
 """
 
 from __future__ import annotations
@@ -19,49 +20,27 @@ import warnings
 
 import numpy as np
 
-from perception.language.parse import NotUnderstood
-from perception.training.queries import SceneObjects, sample_query
-from perception.training.vocab import load_vocabulary as load_query_vocab
-from sim.episodes.grounding import ground, understand_command, visible_objects
+from sim.episodes.commands import TYPES, draw_command
+from sim.episodes.grounding import visible_objects
 from sim.episodes.spec import EpisodeSpec
+from sim.objects import load_vocabulary
+from sim.scene_yaml import load_scene
+from sim.shift import label, shift_objects, shift_scene
 from sim.world import World
 
 HELD_OUT_SEED = 2_000_000
 TRAIN_VAL_SEED_RANGES = ((0, 100_000), (1_000_000, 1_100_000))  # datagen seeds of issue 5
-TYPES = ("plain", "colour", "qualifier", "relation", "absent")
-_KIND = {
-    "plain": "class",
-    "colour": "color_class",
-    "qualifier": "qualifier",
-    "relation": "relation",
-    "absent": "absent",
-}
-TEMPLATES = (
-    "pick up the {p}",
-    "grab the {p}",
-    "could you pick up the {p}, please",
-    "please fetch the {p}",
-    "take the {p}",
-    "lift the {p}",
-)
 SEEDS_PER_EPISODE = 64
 RANDOM_SCENE = "tabletop_random.yaml"
 
 
-def _scene_objects(world, masks: dict, id_to_name: dict):
-    states = world.object_states()
-    vis = visible_objects(masks, id_to_name)
-    return (
-        states,
-        vis,
-        SceneObjects(
-            tuple(s.cls for s in states),
-            tuple(s.color for s in states),
-            np.array([s.center_world for s in states]).reshape(-1, 3),
-            np.array([s.aabb_max_world - s.aabb_min_world for s in states]).reshape(-1, 3),
-            np.array([s.name in vis for s in states], bool),
-        ),
-    )
+def carries_load(name: str, objects, vocab) -> bool:
+    """True when something rests on object ``name`` and it is gripped by its body (a box with
+    a can on top): no top-down grasp can take it, so the right outcome is the planner's typed
+    refusal ("blocked"), before anything moves. A plate or bowl is gripped by its rim."""
+    obj = next(o for o in objects if o.name == name)
+    rim = vocab.classes[obj.cls].grasp.get("mode") == "rim"
+    return not rim and any(o.on == name for o in objects)
 
 
 def check_seed_range(seed: int, n: int) -> None:
@@ -75,7 +54,9 @@ def check_seed_range(seed: int, n: int) -> None:
             )
 
 
-def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: str = "train"):
+def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES,
+                      shift: tuple[str, ...] = (),
+                      phrasing: str = "names") -> tuple[EpisodeSpec, ...]:  # fmt: skip
     """n EpisodeSpecs (explicit objects on the default scene) with expected objects."""
     from importlib import resources
 
@@ -85,8 +66,10 @@ def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: 
     if bad:
         raise ValueError(f"unknown command types {bad}; allowed: {list(TYPES)}")
     check_seed_range(seed, n)
-    vocab = load_query_vocab()
-    scene = str(resources.files("scenes") / RANDOM_SCENE)
+    vocab = load_vocabulary()
+    base = load_scene(str(resources.files("scenes") / RANDOM_SCENE))
+    tag = ("" if not shift else f"-{label(shift)}") + ("-syn" if phrasing == "synonyms" else "")
+    named = vocab.of_kind("base", "novel") if "shapes" in shift else vocab.of_kind("base")
     out = []
     for i in range(n):
         ctype = types[i % len(types)]
@@ -94,35 +77,23 @@ def generate_episodes(n: int, seed: int = HELD_OUT_SEED, types=TYPES, phrasing: 
         spec = None
         for a in range(SEEDS_PER_EPISODE):
             s = seed + SEEDS_PER_EPISODE * i + a
-            with World(scene, seed=s) as world:
+            objects = shift_objects(base, shift, s, vocab)
+            cfg = base.with_objects(objects)
+            with World(shift_scene(cfg, shift, s) if shift else cfg, seed=s) as world:
                 sc = world.capture_with_masks(world.fixed_camera_names)
-                states, vis, objs = _scene_objects(world, sc.masks, sc.id_to_name)
-                q = sample_query(objs, vocab, phrasing, rng, kind=_KIND[ctype])
-                if q is None:
-                    continue
-                cmd = str(rng.choice(TEMPLATES)).format(p=q.text)
-                try:
-                    parsed = understand_command(cmd)
-                except NotUnderstood:
-                    continue  # not a command the grammar reads: not a clean episode
-                if parsed.target.surface != q.target_phrase:
-                    continue  # a verb or politeness word ate part of the phrase
-                expect = None if q.primary is None else states[q.primary].name
-                g = ground(parsed, states, vis)
-                if g.name != expect or g.status != ("found" if expect else "not_found"):
-                    continue  # the oracle reads this command differently: not a clean episode
-                spec = EpisodeSpec(
-                    f"r{seed}-{i:04d}-{ctype}",
-                    cmd,
-                    expect,
-                    None,
-                    tuple(world.objects),
-                    None,
-                    None,
-                    ctype,
-                    f"random:{s}",
-                )
-                break
+                states = world.object_states()
+                cmd = draw_command(ctype, states, visible_objects(sc.masks, sc.id_to_name),
+                                   vocab, rng, named, phrasing)  # fmt: skip
+            if cmd is None:
+                continue
+            loaded = cmd.expect is not None and carries_load(cmd.expect, objects, vocab)
+            spec = EpisodeSpec(
+                id=f"r{seed}{tag}-{i:04d}-{ctype}", command=cmd.text,
+                expect=None if loaded else cmd.expect, objects=objects,
+                expect_failure="blocked" if loaded else None, command_type=ctype,
+                source=f"random:{s}", shift=shift, shift_seed=s if shift else 0,
+            )  # fmt: skip
+            break
         if spec is None:
             raise RuntimeError(
                 f"no {ctype} command found in {SEEDS_PER_EPISODE} scenes for episode {i}"

@@ -47,15 +47,16 @@ def object_points(pts: np.ndarray, c: np.ndarray, ext, margin_m: float = 0.02) -
 
 
 def obstacle_points(all_m, target_m, c, ext, n_max: int = 600) -> np.ndarray | None:
-    """Plan-view points of whatever stands near the target (other objects), from the scene
-    points: above the table, within OBSTACLE_RADIUS_M of the target, outside its footprint."""
+    """Points (M, 3) of whatever stands near the target (other objects), from the scene
+    points: above the table, within OBSTACLE_RADIUS_M of the target, outside its footprint;
+    each point's z is the obstacle's height there (manipulation.clearance)."""
     if len(all_m) == 0:
         return None
     r_target = 0.5 * float(np.hypot(ext[0], ext[1])) if ext is not None else 0.04
     d = np.linalg.norm(all_m[:, :2] - c[:2], axis=1)
     keep = (all_m[:, 2] > 0.01) & (all_m[:, 2] < 0.35) & (d > r_target + 0.012)
     keep &= d < OBSTACLE_RADIUS_M
-    P = all_m[keep, :2]
+    P = all_m[keep, :3]
     if len(P) > n_max:
         P = P[np.random.default_rng(0).choice(len(P), n_max, replace=False)]
     return P if len(P) else None

@@ -117,8 +117,8 @@ def score_pick(
 
 def failure_from_pick(reason: str | None, message: str) -> str:
     """The episode's failure code of a pick that did not succeed."""
-    if reason == "unreachable":
-        return "unreachable"
+    if reason in ("unreachable", "blocked"):
+        return reason
     if reason in ("unsafe", "not_connected") or (reason == "backend_fault" and "table" in message):
         return "unsafe"  # refused by the envelope, or the arm touched the table (halted)
     return "grasp_failed"  # too_wide / too_flat / too_small / bad_input / grasp_failed / dropped

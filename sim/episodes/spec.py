@@ -10,6 +10,8 @@ holds scenes that episodes share through YAML anchors, e.g. ``scene: *cup_plate`
         objects: [{name, class, color, xy: [x, y], yaw_deg?, size?}]  # optional, replaces the
                                         # base scene's objects (xy [m] in the base frame)
         seed: 7                         # optional: the seed of a base scene that samples objects
+        shift: {axes: [lighting, camera], seed: 3000001}  # optional: the scene-level shift
+                                        # axes redrawn with this seed (sim/shift.py)
       command: "pick up the red mug on the left"
       expect: mug_a                     # the commanded object, or null (absent target)
       expect_failure: ambiguous         # optional (with expect: null): the right outcome is this
@@ -32,15 +34,16 @@ from perception.language.parse import NotUnderstood
 from sim.episodes.grounding import understand_command
 from sim.scene import SceneError
 from sim.scene_yaml import load_scene, parse_objects
+from sim.shift import ShiftError, parse_axes, shift_scene
 
 FAILURES = (
     "not_understood", "not_found", "ambiguous", "unreachable", "unsafe", "grasp_failed",
-    "wrong_object",
+    "wrong_object", "blocked",
 )  # fmt: skip
 COMMAND_TYPES = ("plain", "colour", "qualifier", "relation", "absent", "ambiguous", "refused")
 _ID_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 _KEYS = {"id", "scene", "command", "expect", "expect_failure", "type"}
-_SCENE_KEYS = {"base", "objects", "seed"}
+_SCENE_KEYS = {"base", "objects", "seed", "shift"}
 
 
 class EpisodeSpecError(ValueError):
@@ -68,12 +71,16 @@ class EpisodeSpec:
     expect_failure: str | None = None
     command_type: str | None = None
     source: str = field(default="<episodes>", compare=False)
+    shift: tuple[str, ...] = ()
+    shift_seed: int = 0
 
     def scene_config(self):
-        """The validated SceneConfig (sampled objects still to draw with ``seed``)."""
+        """The validated SceneConfig (sampled objects still to draw with ``seed``), its
+        scene-level shift axes applied."""
 
         cfg = load_scene(self.scene_base)
-        return cfg if self.objects is None else cfg.with_objects(tuple(self.objects))
+        cfg = cfg if self.objects is None else cfg.with_objects(tuple(self.objects))
+        return shift_scene(cfg, self.shift, self.shift_seed) if self.shift else cfg
 
     @property
     def expected_failure(self) -> str | None:
@@ -85,19 +92,11 @@ class EpisodeSpec:
         if self.scene_base is not None:
             scene["base"] = str(self.scene_base)
         if self.objects is not None:
-            scene["objects"] = [
-                {
-                    "name": o.name,
-                    "class": o.cls,
-                    "color": o.color,
-                    "xy": [float(v) for v in o.xy],
-                    "yaw_deg": float(o.yaw_deg),
-                    "size": float(o.size),
-                }
-                for o in self.objects
-            ]
+            scene["objects"] = [object_dict(o) for o in self.objects]
         if self.seed is not None:
             scene["seed"] = int(self.seed)
+        if self.shift:
+            scene["shift"] = {"axes": list(self.shift), "seed": int(self.shift_seed)}
         d: dict = {"id": self.id}
         if scene:
             d["scene"] = scene
@@ -107,6 +106,43 @@ class EpisodeSpec:
         if self.command_type is not None:
             d["type"] = self.command_type
         return d
+
+
+def object_dict(o) -> dict:
+    """The YAML mapping of one ObjectSpec (optional fields only when set)."""
+    d = {
+        "name": o.name,
+        "class": o.cls,
+        "color": o.color,
+        "xy": [float(v) for v in o.xy],
+        "yaw_deg": float(o.yaw_deg),
+        "size": float(o.size),
+    }
+    if o.rgb is not None:
+        d["rgb"] = [float(v) for v in o.rgb]
+    if o.finish != "matte":
+        d["finish"] = o.finish
+    if o.on is not None:
+        d["on"] = o.on
+    if o.shape:
+        d["shape"] = {k: float(v) for k, v in o.shape}
+    return d
+
+
+def _parse_shift(v, err) -> tuple[tuple[str, ...], int]:
+    if not isinstance(v, dict) or set(v) - {"axes", "seed"} or "axes" not in v:
+        raise err("scene.shift", "must be a mapping {axes: [...], seed: N}")
+    axes = v["axes"]
+    if not isinstance(axes, list):
+        raise err("scene.shift.axes", f"must be a list of axes, got {axes!r}")
+    try:
+        axes = parse_axes(axes)
+    except ShiftError as e:
+        raise err("scene.shift.axes", str(e)) from e
+    seed = v.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise err("scene.shift.seed", f"must be an integer >= 0, got {seed!r}")
+    return axes, seed
 
 
 def infer_command_type(command: str, expect: str | None, expect_failure: str | None = None):
@@ -214,10 +250,12 @@ def parse_episodes(doc, source: str = "<episodes>", base_dir: Path | None = None
             raise err("scene.seed", f"must be an integer >= 0, got {seed!r}")
         objects = None
         base_path = _resolve_base(base, src) if base is not None else None
+        axes, shift_seed = _parse_shift(scene["shift"], err) if "shift" in scene else ((), 0)
         try:
             if "objects" in scene:
                 objects = parse_objects(scene["objects"], source, f"episode {eid}: scene.objects")
-            spec = EpisodeSpec(eid, cmd, expect, base_path, objects, seed, ef, ctype, source)
+            spec = EpisodeSpec(eid, cmd, expect, base_path, objects, seed, ef, ctype, source,
+                               axes, shift_seed)  # fmt: skip
             cfg = spec.scene_config()
         except SceneError as e:
             raise err(f"scene ({e.field})", str(e)) from e

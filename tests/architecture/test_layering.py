@@ -1,8 +1,7 @@
 """The import graph follows the house plan: perception <- manipulation <- sim, and inference
 never imports training code. Every import counts, at the top of a module or inside a function.
-
-Known exception, to go with issue 17 (an episode generator of its own, not the training query
-sampler): ``sim/episodes/generate.py`` draws its commands from ``perception.training.queries``.
+There are no exceptions: the benchmark's episodes draw their commands from hand-written
+phrasings (``sim/episodes/commands.py``), not from the training query sampler.
 """
 
 from __future__ import annotations
@@ -12,8 +11,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
 PACKAGES = ("perception", "manipulation", "sim")
-ALLOWED = {("sim.episodes.generate", "perception.training.queries"),
-           ("sim.episodes.generate", "perception.training.vocab")}  # fmt: skip
+ALLOWED: frozenset[tuple[str, str]] = frozenset()
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -67,12 +65,6 @@ def violations(root: Path, allowed=frozenset()) -> list[str]:
 
 def test_the_project_imports_only_the_right_way():
     assert violations(ROOT, ALLOWED) == []
-
-
-def test_the_known_exception_is_still_needed():
-    """An exception that no longer exists must leave the allow-list."""
-    found = {tuple(v.split(":")[0].split(" -> ")) for v in violations(ROOT)}
-    assert found == ALLOWED
 
 
 def test_a_wrong_way_import_is_caught(tmp_path):

@@ -48,7 +48,7 @@ def test_oracle_episode_succeeds_and_writes_outputs(tmp_path, cube_spec):
     [
         ("pick up the red ball", "not_found"),
         ("pick up the third cube", "not_found"),  # an ordinal beyond the one cube
-        ("grab the banana, please", "not_understood"),
+        ("grab the trombone, please", "not_understood"),
         ("don't pick up the cube", "not_understood"),
         ("rm -f *.txt", "not_understood"),
     ],

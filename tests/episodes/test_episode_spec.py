@@ -31,7 +31,7 @@ def _with(**changes):
         (
             _with(
                 scene={
-                    "objects": [{"name": "m", "class": "banana", "color": "red", "xy": [0.6, 0]}]
+                    "objects": [{"name": "m", "class": "trombone", "color": "red", "xy": [0.6, 0]}]
                 }
             ),
             "class",
@@ -86,7 +86,7 @@ def test_round_trip_and_packaged_file(tmp_path):
         ("could you grab the crimson mug", "m", "colour"),
         ("pick up the leftmost mug", "m", "qualifier"),
         ("take the cube left of the bowl", "m", "relation"),
-        ("pick up the banana", None, "absent"),
+        ("pick up the trombone", None, "absent"),
     ],
 )
 def test_command_type_inference(command, expect, want):

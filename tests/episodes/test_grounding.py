@@ -53,8 +53,8 @@ def test_the_ground_truth_reads_every_synonym(phrase, cls, color):
 
 def test_the_ground_truth_refuses_words_outside_the_vocabulary():
     with pytest.raises(NotUnderstood) as e:
-        understand_command("banana")
-    assert e.value.code == "unknown_words" and e.value.words == ("banana",)
+        understand_command("trombone")
+    assert e.value.code == "unknown_words" and e.value.words == ("trombone",)
 
 
 @pytest.mark.parametrize(

@@ -53,7 +53,7 @@ def test_pick_refusals_move_nothing(cube_world):
     assert far.reason == "unreachable"
     bad = pick(np.array([0.6, np.nan, 0.025]), b)
     assert bad.reason == "bad_input"
-    bad = pick(np.array([0.6, 0.05, 0.025]), b, obstacles_xy_m=np.zeros((3, 3)))
+    bad = pick(np.array([0.6, 0.05, 0.025]), b, obstacles_xy_m=np.zeros((3, 4)))
     assert bad.reason == "bad_input" and "obstacles_xy_m" in bad.message
     no_rim = pick(np.array([0.6, 0.0, 0.01]), b, class_hint="plate")
     assert no_rim.reason == "bad_input" and "rim" in no_rim.message

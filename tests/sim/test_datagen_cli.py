@@ -92,3 +92,18 @@ def test_bench_sim_reports_measurements(tmp_path):
     res = json.loads(out.read_text())
     assert rc == 0, res
     assert res["views_per_s_128"] > 0 and res["physics_rtf"] > 0 and res["deterministic"]
+
+
+def test_shifted_shards_record_the_shift_and_keep_truth_exact(tmp_path):
+    plain = np.load(_gen(tmp_path / "a", n_scenes=1, n_views=4, shard_size=1)[0])
+    paths = _gen(tmp_path / "b", n_scenes=1, n_views=4, shard_size=1, shift=("clutter", "noise"))
+    z = np.load(paths[0])
+    man = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    assert man["shift"] == ["clutter", "noise"]
+    assert "shift" not in json.loads((tmp_path / "a" / "manifest.json").read_text())
+    assert z["n_objects"][0] >= 7 > plain["n_objects"][0] - 2  # cluttered
+    assert (z["depth_u16"] == 0).mean() > (plain["depth_u16"] == 0).mean()  # invalid pixels
+    classes = [str(c) for c in z["classes"]]
+    assert classes[:8] == sorted(["mug", "bowl", "cube", "ball", "bottle", "can", "plate", "box"])
+    with pytest.raises(ValueError, match="other parameters"):
+        _gen(tmp_path / "b", n_scenes=1, n_views=4, shard_size=1)  # the shift is a parameter

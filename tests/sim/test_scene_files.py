@@ -51,7 +51,9 @@ def test_default_scene_has_rig_and_objects():
     for c in fixed:
         assert 0.6 <= np.linalg.norm(np.subtract(c.pos, centre)) <= 1.0, c.name
     assert cfg.camera("wrist").mount == "wrist_cam_mount"
-    assert len(cfg.objects) == 8 and {o.cls for o in cfg.objects} == set(load_vocabulary().classes)
+    assert len(cfg.objects) == 8 and {o.cls for o in cfg.objects} == set(
+        load_vocabulary().of_kind("base")
+    )
 
 
 def _mutations():
@@ -73,7 +75,7 @@ def _mutations():
         return f
 
     return [
-        ("unknown class", obj(0, **{"class": "banana"}), "objects[0].class"),
+        ("unknown class", obj(0, **{"class": "trombone"}), "objects[0].class"),
         ("unknown colour", obj(1, color="teal"), "objects[1].color"),
         ("xy outside", obj(2, xy=[1.2, 0.0]), "objects[2].xy"),
         ("xy wrong length", obj(2, xy=[0.5]), "objects[2].xy"),
@@ -116,7 +118,7 @@ def test_bad_scene_file_names_file_and_field(tmp_path, desc, mutate, field):
 
 def test_error_lists_allowed_values(tmp_path):
     doc = _doc()
-    doc["objects"][0]["class"] = "banana"
+    doc["objects"][0]["class"] = "trombone"
     with pytest.raises(SceneError, match="allowed: .*'bowl'.*'mug'"):
         load_scene(_write(tmp_path, doc))
 

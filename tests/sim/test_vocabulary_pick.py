@@ -38,7 +38,8 @@ def _move(w: World, q0, q1, dur_s: float, opening_m: float) -> None:
         w.step(1)
 
 
-CASES = [(c, s) for c in sorted(VOCAB.classes) for s in VOCAB.classes[c].size_range]
+# every class a command may name (base and novel): distractors are never picked
+CASES = [(c, s) for c in VOCAB.of_kind("base", "novel") for s in VOCAB.classes[c].size_range]
 
 
 @pytest.mark.parametrize("cls,size", CASES, ids=[f"{c}-{s}" for c, s in CASES])

@@ -210,12 +210,34 @@ def load_vocabulary(path: str | None = None) -> Vocabulary:
     return Vocabulary(colors, color_syn, classes, str(src))
 
 
-def object_geom_params(spec: ClassSpec, rgb: tuple[float, float, float], size: float) -> list:
+PATTERNS = ("plain", "stripes", "two_tone")
+SECOND_TONE_VALUE = 0.6  # the second tone of a pattern: the same hue, this much of the value
+
+
+def pattern_colours(n: int, pattern: str, rgb) -> list[tuple[float, float, float]]:
+    """The colour of each of n primitives: ``stripes`` alternates rgb and a darker tone of it
+    over the wall segments (vessels and mugs: vertical stripes), ``two_tone`` gives the last
+    third of the primitives (a bottle's neck and cap, a mug's handle, a car's cabin and wheels)
+    the darker tone; white's second tone is a light grey. The darker tone keeps the hue, so
+    the object still reads as its colour name."""
+    second = tuple(SECOND_TONE_VALUE * c for c in rgb) if max(rgb) < 0.85 or min(rgb) < 0.7 else (
+        0.62, 0.62, 0.62)  # fmt: skip
+    if pattern == "stripes" and n >= 8:
+        return [rgb if k < 1 or (k // 2) % 2 == 0 else second for k in range(n)]
+    if pattern == "two_tone" and n >= 2:
+        cut = n - max(1, n // 3)
+        return [rgb if k < cut else second for k in range(n)]
+    return [rgb] * n
+
+
+def object_geom_params(spec: ClassSpec, rgb: tuple[float, float, float], size: float,
+                       factors=(), pattern: str = "plain") -> list:  # fmt: skip
     """MJCF attributes of each primitive of one object (shared by the MJCF and MjSpec builders).
 
     Geom masses are shared by volume so the total is ``mass_kg * size**3``.
     """
-    geoms = class_geoms(spec, size)
+    geoms = class_geoms(spec, size, factors)
+    colours = pattern_colours(len(geoms), pattern, rgb)
     total = spec.mass_kg * size**3
     vol = sum(g.volume_m3 for g in geoms)
     # ball: rolling friction stops it from creeping away; others: torsional friction for grasps
@@ -226,13 +248,13 @@ def object_geom_params(spec: ClassSpec, rgb: tuple[float, float, float], size: f
             size=list(g.size),
             pos=list(g.pos),
             quat=list(g.quat),
-            rgba=[*rgb, 1.0],
+            rgba=[*colours[k], 1.0],
             mass=total * g.volume_m3 / vol,
             condim=condim,
             friction=friction,
             solref=[0.004, 1.0],
         )
-        for g in geoms
+        for k, g in enumerate(geoms)
     ]
 
 
@@ -268,9 +290,12 @@ def add_object_to_spec(
     yaw_deg: float = 0.0,
     z_m: float = 0.0,
     material: str | None = None,
+    factors=(),
+    pattern: str = "plain",
 ):
     """The same object as ``add_object_body`` added to a ``mujoco.MjSpec`` worldbody, its
-    body frame at height z_m [m] (another object's surface), its geoms with ``material``."""
+    body frame at height z_m [m] (another object's surface), its geoms with ``material``, its
+    shape ``factors`` and colour ``pattern`` (``object_geom_params``)."""
     import mujoco
 
     types = {
@@ -282,7 +307,7 @@ def add_object_to_spec(
     q = quat_axis_angle((0, 0, 1), math.radians(yaw_deg))
     body = worldbody.add_body(name=name, pos=[xy[0], xy[1], z_m], quat=list(q))
     body.add_freejoint(name=f"{name}_free")
-    for k, g in enumerate(object_geom_params(spec, rgb, size)):
+    for k, g in enumerate(object_geom_params(spec, rgb, size, factors, pattern)):
         kind = g.pop("kind")
         g["size"] = (g["size"] + [0.0, 0.0])[:3]
         if material is not None:

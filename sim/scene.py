@@ -20,6 +20,7 @@ import numpy as np
 from sim.appearance import FINISHES, in_shade_range
 from sim.cameras import CameraSpec
 from sim.objects import (
+    PATTERNS,
     SUPPORT_CLASSES,
     Vocabulary,
     class_geoms,
@@ -101,6 +102,7 @@ class ObjectSpec:
     finish: str = "matte"
     on: str | None = None
     shape: tuple[tuple[str, float], ...] = ()  # (parameter, factor): see objects.yaml variation
+    pattern: str = "plain"  # plain, stripes or two_tone (sim.objects.pattern_colours)
 
 
 @dataclass(frozen=True)
@@ -192,6 +194,8 @@ def validate_objects(objects: tuple[ObjectSpec, ...], source: str, vocab: Vocabu
             if k not in var or not var[k][0] - 1e-9 <= v <= var[k][1] + 1e-9:
                 allowed = {n: list(r) for n, r in var.items()} or "none for this class"
                 raise SceneError(source, f"{f}.shape.{k}", f"{v} not allowed; allowed: {allowed}")
+        if o.pattern not in PATTERNS:
+            raise SceneError(source, f"{f}.pattern", f"{o.pattern!r} unknown; allowed: {PATTERNS}")
         if o.finish not in FINISHES:
             raise SceneError(source, f"{f}.finish", f"{o.finish!r} unknown; allowed: {FINISHES}")
         if o.rgb is not None and not in_shade_range(o.color, vocab.colors[o.color], o.rgb):

@@ -88,7 +88,8 @@ _SHAPE_KEYS = sorted({k for c in load_vocabulary().classes.values() for k in c.s
 
 
 def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
-    keys = {"name", "class", "color", "xy", "yaw_deg", "size", "rgb", "finish", "on", "shape"}
+    keys = {"name", "class", "color", "xy", "yaw_deg", "size", "rgb", "finish", "on", "shape",
+            "pattern"}  # fmt: skip
     d = p.mapping(d, f, keys)
     shape = p.mapping(d.get("shape") or {}, f"{f}.shape", set(_SHAPE_KEYS))
     for k in ("name", "class", "color", "xy"):
@@ -103,6 +104,7 @@ def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
         size=p.num(d.get("size", 1.0), f"{f}.size", 0.1, 10.0),
         rgb=p.vec(d["rgb"], f"{f}.rgb", 3, 0.0, 1.0) if "rgb" in d else None,
         finish=p.string(d.get("finish", "matte"), f"{f}.finish"),
+        pattern=p.string(d.get("pattern", "plain"), f"{f}.pattern"),
         on=p.string(d["on"], f"{f}.on") if d.get("on") is not None else None,
         shape=tuple(
             (str(k), p.num(v, f"{f}.shape.{k}", 0.1, 10.0)) for k, v in sorted(shape.items())

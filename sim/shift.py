@@ -9,7 +9,8 @@ Axes (``AXES``; ``all`` = every one of them, ``none`` = the in-distribution worl
   profiles, handles, proportions), and the novel classes (banana, apple, glass, ...) drawn
   beside the trained ones;
 - ``appearance``: a shade of its colour name per object (sim/appearance.py), glossy finishes,
-  another table surface;
+  patterns (stripes on mugs and vessels, two tones on objects of several parts), another table
+  surface;
 - ``lighting``: 1-3 lights of random direction, intensity and colour temperature (2700-6500 K),
   ambient light, shadows from the key light;
 - ``camera``: another rig of 2-6 fixed views (other poses and heights, a fixed look-at jitter),
@@ -34,7 +35,7 @@ import numpy as np
 
 from sim.appearance import TABLE_SURFACES, draw_shade, light_rgb
 from sim.cameras import CameraSpec
-from sim.objects import Vocabulary, class_geoms, footprint_radius_m, support_surface
+from sim.objects import PATTERNS, Vocabulary, class_geoms, footprint_radius_m, support_surface
 from sim.scene import (
     LightSpec,
     ObjectSpec,
@@ -54,6 +55,7 @@ MAX_OBJECTS = 14
 STACK_P = 0.6  # chance that a plate or box in a cluttered scene carries a small object
 STACKABLE = ("ball", "cube", "can", "mug")
 RESOLUTIONS = ((128, 128), (424, 240), (640, 480))
+PATTERN_P = (0.5, 0.25, 0.25)  # plain, stripes, two_tone
 
 
 class ShiftError(ValueError):
@@ -251,6 +253,7 @@ def shift_objects(cfg: SceneConfig, axes: tuple[str, ...], seed: int,
             dataclasses.replace(
                 o, rgb=draw_shade(o.color, vocab.colors[o.color], rng),
                 finish="glossy" if rng.random() < 0.35 else "matte",
+                pattern=str(rng.choice(PATTERNS, p=PATTERN_P)),
             )
             for o in objs
         ]  # fmt: skip

@@ -73,7 +73,7 @@ class World:
             rgb = o.rgb if o.rgb is not None else self._vocab.colors[o.color]
             add_object_to_spec(
                 spec.worldbody, o.name, cls, rgb, o.size, o.xy, o.yaw_deg,
-                self._start_z[o.name], f"finish_{o.finish}",
+                self._start_z[o.name], f"finish_{o.finish}", o.shape, o.pattern,
             )  # fmt: skip
         self.model: mujoco.MjModel = spec.compile()
         self.data: mujoco.MjData = mujoco.MjData(self.model)

@@ -122,6 +122,8 @@ def object_dict(o) -> dict:
         d["rgb"] = [float(v) for v in o.rgb]
     if o.finish != "matte":
         d["finish"] = o.finish
+    if o.pattern != "plain":
+        d["pattern"] = o.pattern
     if o.on is not None:
         d["on"] = o.on
     if o.shape:

@@ -83,3 +83,27 @@ def test_each_type_has_one_right_answer_the_ground_truth_agrees_with(ctype, scen
 def test_an_unknown_type_is_refused(scene):
     with pytest.raises(ValueError, match="unknown command type"):
         draw_command("poetic", *scene, load_vocabulary(), np.random.default_rng(0))
+
+
+def test_a_command_for_a_loaded_box_expects_the_blocked_refusal(fast_config):
+    from sim.episodes.generate import carries_load
+    from sim.episodes.perception_modes import OracleMode
+    from sim.episodes.run import run_episode
+    from sim.episodes.spec import EpisodeSpec
+
+    vocab = load_vocabulary()
+    objs = (
+        ObjectSpec("box_0", "box", "green", (0.70, -0.10)),
+        ObjectSpec("cube_0", "cube", "blue", (0.70, -0.10), 0.0, 0.8, on="box_0"),
+        ObjectSpec("plate_0", "plate", "white", (0.55, 0.20)),
+        ObjectSpec("ball_0", "ball", "red", (0.55, 0.20), 0.0, 0.9, on="plate_0"),
+    )
+    assert carries_load("box_0", objs, vocab)
+    assert not carries_load("plate_0", objs, vocab)  # gripped by the rim
+    assert not carries_load("cube_0", objs, vocab)
+    spec = EpisodeSpec("loaded", "hand me the box", None, objects=objs, expect_failure="blocked")
+    rec = run_episode(spec, OracleMode(), fast_config)
+    assert rec["success"] and rec["failure"] == "blocked"
+    assert rec["motion"]["trace_samples"] == 0 and rec["motion"]["gripper_closures"] == 0
+    on_top = EpisodeSpec("on-top", "hand me the cube on the box", "cube_0", objects=objs)
+    assert run_episode(on_top, OracleMode(), fast_config)["success"]

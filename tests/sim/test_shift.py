@@ -161,3 +161,29 @@ def test_an_episode_file_round_trips_a_shifted_episode(tmp_path):
     back = load_episodes(tmp_path / "e.yaml")
     assert back == specs and all(s.shift == AXES for s in back)
     assert back[0].scene_config() == specs[0].scene_config()
+
+
+def test_varied_shapes_and_patterns_are_what_is_rendered_and_simulated():
+    from sim.bench_sim import object_surface_errors
+    from sim.objects import pattern_colours
+    from sim.scene import ObjectSpec
+    from sim.world import World
+
+    objs = (
+        ObjectSpec("mug_0", "mug", "red", (0.6, 0.2), 0, 1.0,
+                   shape=(("height", 1.2), ("handle_reach", 1.3)), pattern="stripes"),
+        ObjectSpec("can_0", "can", "yellow", (0.55, -0.2), shape=(("height", 0.75),)),
+        ObjectSpec("bottle_0", "bottle", "blue", (0.75, -0.05), pattern="two_tone"),
+    )  # fmt: skip
+    with World(load_scene(None).with_objects(objs)) as w:
+        st = {s.name: s for s in w.object_states()}
+        assert st["can_0"].size_m[2] == pytest.approx(0.122 * 0.75, abs=1e-3)
+        assert st["mug_0"].size_m[2] == pytest.approx(0.090 * 1.2, abs=1e-3)
+        for v in w.render():  # the drawn surfaces are the true (varied) shapes
+            for name, (mean_m, _, _) in object_surface_errors(w, v).items():
+                assert mean_m < 5e-4, (v.name, name)
+        geom_rgb = w.model.geom_rgba[w._obj_geom_ids["mug_0"], :3]
+        assert len({tuple(np.round(c, 3)) for c in geom_rgb}) == 2  # two tones in stripes
+    assert pattern_colours(1, "stripes", (1.0, 0.0, 0.0)) == [(1.0, 0.0, 0.0)]  # nothing to stripe
+    two = pattern_colours(6, "two_tone", (0.2, 0.3, 0.8))
+    assert two[0] == (0.2, 0.3, 0.8) and two[-1] == pytest.approx((0.12, 0.18, 0.48))

@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	# torch first and pinned: the CPU wheel on local disk, never a multi-GB CUDA build
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[test,da3,ray]"
+	$(BIN)/pip install -q -e ".[test,da3,ray,rerun]"
 	# DA3's network code only: its declared dependencies (open3d, xformers, CUDA torchvision) are not needed
 	$(BIN)/pip install -q --no-deps depth-anything-3
 	touch $(STAMP)

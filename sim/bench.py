@@ -124,6 +124,31 @@ def bench_specs(episodes: Path | None, out: Path, resume: bool, n: int | None, s
     return specs, time.perf_counter() - t0
 
 
+def record_failures(records: list[dict], specs, out_dir: Path, hold_s: float,
+                    checkpoints=None) -> list[Path]:  # fmt: skip
+    """One Rerun recording per failed episode: each failed (mode, geometry, episode) is run
+    again, in this process, with a recording (episodes are deterministic, so the rerun is
+    the run that failed), to ``out_dir/<variant>/<episode id>.rrd``."""
+    from sim.episodes.perception_modes import ModeSpec, build_mode
+    from sim.episodes.run import EpisodeConfig, run_episode
+
+    by_id = {s.id: s for s in specs}
+    modes: dict = {}
+    paths = []
+    for r in records:
+        if r.get("success") or r.get("id") not in by_id:
+            continue
+        key = (r["mode"], r["geometry"])
+        if key not in modes:
+            modes[key] = build_mode(ModeSpec(r["mode"], r["geometry"], checkpoints))
+        path = out_dir / str(r.get("variant", "_")).replace("/", "_") / f"{r['id']}.rrd"
+        cfg = EpisodeConfig(rig=r.get("rig", "fixed"), hold_s=hold_s, report=False,
+                            rerun=str(path))  # fmt: skip
+        run_episode(by_id[r["id"]], modes[key], cfg)
+        paths.append(path)
+    return paths
+
+
 class BenchRun(NamedTuple):
     """records: every record (earlier ones on resume, then the new ones); doc: summary.json;
     plots: the plot files; counts: (episodes, combinations, jobs run)."""

@@ -58,6 +58,12 @@ class RobotBackend(abc.ABC):
     @abc.abstractmethod
     def get_state(self) -> RobotState: ...
 
+    def get_arm_state(self) -> RobotState:
+        """The state for a monitor on another thread while a move runs: a backend whose
+        get_state talks to the gripper (a socket the move also uses) reports the gripper's
+        last known values instead."""
+        return self.get_state()
+
     @abc.abstractmethod
     def move_joints(self, q_rad: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> None:
         """Joint-space move to ``q_rad`` (6,) with peak joint speed/acceleration caps."""

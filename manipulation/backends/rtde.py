@@ -206,10 +206,14 @@ class RTDEBackend(RobotBackend):
 
     # ----- state -----
     def get_state(self) -> RobotState:
-        _, r = self._interfaces()
         if self.gripper is not None and self.gripper.is_connected:
             self._gripper_opening_m = self.gripper.opening_m()
             self._gripper_object = self.gripper.object_detected()
+        return self.get_arm_state()
+
+    def get_arm_state(self) -> RobotState:
+        """RTDE's receive stream only (the gripper socket is the moving thread's)."""
+        _, r = self._interfaces()
         return RobotState(
             q_rad=np.array(r.getActualQ()),
             qd_rad_s=np.array(r.getActualQd()),

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from manipulation.calibration import CalibrationError
+from manipulation.recording import StatePoller, located_view, openings, planned_states
 from manipulation.robot_io import (
     PipelineError,
     apply_calibrations,
@@ -72,6 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="robot_plan", help="folder for plan.png / plan.json")
     parser.add_argument("--execute", action="store_true", help="move the robot (asks first)")
+    parser.add_argument("--rerun", metavar="FILE.rrd", default=None,
+                        help="also write a Rerun recording (needs triangulang[rerun])")  # fmt: skip
 
 
 def _parse_q(text: str) -> np.ndarray:
@@ -140,7 +143,15 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
     if args.scan and not args.execute:
         print("REFUSED: a wrist scan moves the arm; run it with --execute")
         return EXIT_REFUSED
-    backend = None
+    backend = recorder = None
+    if args.rerun is not None:
+        from manipulation.recording import RecordingUnavailable, open_recording
+
+        try:
+            recorder = open_recording(args.rerun, "triangulang robot")
+        except RecordingUnavailable as e:
+            print(f"error: {e}")
+            return EXIT_REFUSED
     try:
         localizer = build_localizer(args.geometry)
         try:  # understood, or refused before anything connects or moves
@@ -165,6 +176,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
         print(f"capture: {len(capture)} views {capture.names} (frame {capture.frame!r})")
         result = localizer.locate(capture, parsed)
         print(f"perception: {result.status}: {result.message}")
+        if recorder is not None:
+            recorder.log_capture(capture, target_masks=result.masks)
+            recorder.log_perception(located_view(result), parsed.to_json())
         for line in describe(result.substitutions):  # before anything moves
             print(f"  {line}")
         if not result.found:
@@ -185,6 +199,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
         q_start = np.asarray(backend.get_state().q_rad) if backend else _parse_q(args.q_start)
         plan, cmds, trajs = plan_pick(p_base, extent, hint, q_start, config)
         lines = describe_plan(p_base, plan, cmds, trajs, q_start, config)
+        if recorder is not None:
+            recorder.log_plan(plan)
+            if not args.execute:  # the planned motion, as it would run
+                recorder.log_states(planned_states(trajs, q_start, config.safety.T_flange_tcp,
+                                                   openings(cmds)))  # fmt: skip
         print("\n".join(["PLAN" + ("" if args.execute else " (dry run: nothing moves)")] + lines))
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -226,7 +245,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
             return EXIT_REFUSED
         from manipulation.pick import pick
 
-        res = pick(p_base, backend, extent_m=extent, class_hint=hint, config=config)
+        if recorder is None:
+            res = pick(p_base, backend, extent_m=extent, class_hint=hint, config=config)
+        else:
+            with StatePoller(backend) as poller:  # the arm's own state stream, while it moves
+                res = pick(p_base, backend, extent_m=extent, class_hint=hint, config=config)
+            recorder.log_states(poller.rows)
+            recorder.log_outcome({"success": res.success, "stage": res.stage,
+                                  "reason": res.reason, "message": res.message})  # fmt: skip
         print(f"pick: {'success' if res.success else 'FAILED'} at stage {res.stage}: {res.message}")
         return EXIT_OK if res.success else EXIT_ROBOT
     except bad_input as e:
@@ -241,3 +267,6 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901  (one linear pipeline, k
     finally:
         if backend is not None:
             backend.disconnect()
+        if recorder is not None:
+            recorder.close()
+            print(f"rerun recording: {args.rerun}")

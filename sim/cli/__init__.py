@@ -55,6 +55,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     "calibrate": ("manipulation.cli.calibrate", "hand-eye calibrate a real camera (ChArUco board)"),
     "robot": ("manipulation.cli.robot", "plan (dry run) or --execute a language pick on a UR10e"),
+    "view": ("manipulation.cli.view", "open a Rerun recording (.rrd) or say how to"),
     "episode": ("sim.cli.episode", "one language-commanded pick episode (default: the demo)"),
     "bench": ("sim.cli.bench", "run many episodes per perception mode and summarise them"),
     "bench-robustness": (

@@ -45,6 +45,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--reports", action="store_true", help="also write per-episode folders")
     parser.add_argument("--hold-s", type=float, default=1.0, help="ground-truth hold check [s]")
     parser.add_argument("--checkpoints", default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--rerun-failures", type=Path, default=None, metavar="DIR",
+                        help="a Rerun recording of every failed episode in DIR "
+                        "(needs triangulang[rerun])")  # fmt: skip
     parser.add_argument("--out", type=Path, required=True, help="output folder")
 
 
@@ -58,6 +61,14 @@ def run(args) -> int:
 
     if args.workers < 1 or (args.n is not None and args.n < 1):
         raise SystemExit("--workers and --n must be >= 1")
+    if args.rerun_failures is not None:
+        from manipulation.recording import RecordingUnavailable, require_rerun
+
+        try:  # before any episode runs
+            require_rerun()
+        except RecordingUnavailable as e:
+            print(f"error: {e}")
+            return 2
     args.out.mkdir(parents=True, exist_ok=True)
     types = tuple(t.strip() for t in args.types.split(",") if t.strip())
     try:
@@ -94,6 +105,12 @@ def run(args) -> int:
                     source, use_ray=use_ray, ray_address=args.ray,
                     shift=label(shift))  # fmt: skip
     print(markdown(res.doc))
+    if args.rerun_failures is not None:
+        from sim.bench import record_failures
+
+        rr = record_failures(res.records, specs, args.rerun_failures, args.hold_s,
+                             args.checkpoints)  # fmt: skip
+        print(f"rerun: {len(rr)} failed episode(s) recorded in {args.rerun_failures}")
     jsonl = args.out / "episodes.jsonl"
     print(
         f"wrote {jsonl}, {args.out / 'summary.json'}, {args.out / 'summary.md'}, "

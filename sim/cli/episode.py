@@ -36,6 +36,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--hold-s", type=float, default=1.0, help="ground-truth hold check [s]")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--out", type=Path, default=Path("out/episode"), help="output folder")
+    parser.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                        help="also write a Rerun recording (needs triangulang[rerun])")  # fmt: skip
 
 
 def _spec(args):
@@ -79,8 +81,19 @@ def run(args) -> int:
     except (EpisodeSpecError, SceneError, PerceptionModeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto)
+    if args.rerun is not None:
+        from manipulation.recording import RecordingUnavailable, open_recording
+
+        try:  # fail before the episode, not after it
+            open_recording(args.rerun).close()
+        except RecordingUnavailable as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    cfg = EpisodeConfig(rig=args.rig, hold_s=args.hold_s, auto_expect=auto,
+                        rerun=None if args.rerun is None else str(args.rerun))  # fmt: skip
     rec = run_episode(spec, mode, cfg, args.out)
+    if "rerun" in rec:
+        print(f"rerun recording: {rec['rerun']} (open it with: triangulang view {rec['rerun']})")
     _print(rec, args.out)
     if rec.get("failure") == "not_understood" and auto:  # an ad-hoc command it cannot act on
         print(f"not understood: {rec.get('failure_message')}; nothing moved", file=sys.stderr)

@@ -62,7 +62,9 @@ class EpisodeConfig:
     """rig: fixed | wrist; hold_s: ground-truth hold check after the lift [s]; min_rise_m: lift
     needed [m]; chosen_margin_m: AABB growth for chosen_object [m]; max_target_height_m: a
     target centre above this is refused [m]; auto_expect: take the expected object from the
-    ground-truth grounding of the command (ad-hoc commands); report: write report.png."""
+    ground-truth grounding of the command (ad-hoc commands); report: write report.png;
+    rerun: write a Rerun recording of the episode to this .rrd path (sim/episodes/recording.py;
+    None: nothing is logged, rerun is not imported)."""
 
     rig: str = "fixed"
     hold_s: float = 1.0
@@ -71,6 +73,7 @@ class EpisodeConfig:
     max_target_height_m: float = 0.35
     auto_expect: bool = False
     report: bool = True
+    rerun: str | None = None
 
     def __post_init__(self) -> None:
         if self.rig not in RIGS:
@@ -206,6 +209,10 @@ def run_episode(
         (out / "episode.json").write_text(json.dumps(doc, indent=1, default=json_default))
         if config.report and st.data is not None and tb is None:
             doc["report"] = str(write_report(out / "report.png", doc, st.data))
+    if config.rerun is not None:
+        from sim.episodes.recording import record_episode
+
+        doc["rerun"] = str(record_episode(config.rerun, doc, st.data))
     return doc
 
 
@@ -301,6 +308,8 @@ def _run(spec: EpisodeSpec, perception, cfg: EpisodeConfig, st: _Stages, timings
         )  # fmt: skip
     finally:
         if backend is not None and tcp0 is not None:  # motion after the capture, measured
+            if st.data is not None:
+                st.data["trace"] = backend.trace
             travel = [float(np.linalg.norm(s.T_base_tcp[:3, 3] - tcp0)) for s in backend.trace]
             st.motion = {
                 "trace_samples": len(backend.trace),

@@ -373,3 +373,51 @@ def test_a_command_not_understood_connects_to_nothing_and_moves_nothing(
     assert robot_cli.run(args) == robot_cli.EXIT_NOTHING
     out = capsys.readouterr().out
     assert "NOT UNDERSTOOD" in out and "nothing moved" in out
+
+
+def _rrd_counts(path):
+    from collections import Counter
+
+    from rerun.chunk import RrdReader
+
+    n = Counter()
+    for c in RrdReader(path).stream().to_chunks():
+        n[c.entity_path] += c.num_rows
+    return n
+
+
+def test_dry_run_records_capture_plan_and_the_planned_motion(scene, monkeypatch, capsys):
+    pytest.importorskip("rerun")
+    root, _, _ = scene
+    monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
+    monkeypatch.setattr(robot_cli, "connect", _no_robot)
+    rrd = root / "dry.rrd"
+    rc = robot_cli.run(_args(root, "--capture", str(root / "cap"), "--rerun", str(rrd)))
+    assert rc == robot_cli.EXIT_OK, capsys.readouterr().out
+    n = _rrd_counts(rrd)
+    assert n["/world/cameras/front/image"] == 1 and n["/world/cameras/left/depth"] == 1
+    assert n["/world/plan/grasp"] == 1 and n["/world/perception/target/centroid"] == 1
+    assert n["/world/robot/tcp"] > 50  # the planned trajectory, sample by sample
+
+
+def test_execute_records_the_arm_state_stream(scene, monkeypatch, capsys):
+    pytest.importorskip("rtde_control")
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    from sim.emulator.process import EmulatorProcess
+
+    root, _, _ = scene
+    monkeypatch.setattr(robot_cli, "build_localizer", lambda g: TruthLocalizer())
+    monkeypatch.setattr(robot_cli, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr(robot_session, "interactive", lambda stdin=None: True)
+    monkeypatch.setattr("builtins.input", lambda prompt: "yes")
+    rrd = root / "exec.rrd"
+    with EmulatorProcess("127.0.0.43", arm="world"):
+        args = _args(root, "--capture", str(root / "cap"), "--execute", "--rerun", str(rrd))
+        args.host, args.command = "127.0.0.43", "pick up the green cube"
+        assert robot_cli.run(args) == robot_cli.EXIT_OK, capsys.readouterr().out
+    n = _rrd_counts(rrd)
+    assert n["/world/robot/tcp"] > 50 and n["/robot/gripper_opening_m"] == n["/world/robot/tcp"]
+    (chunk,) = [c for c in RrdReader(rrd).stream().to_chunks() if c.entity_path == "/outcome"]
+    assert '"success": true' in chunk.to_record_batch().column("TextDocument:text")[0][0].as_py()

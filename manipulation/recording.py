@@ -1,0 +1,300 @@
+"""Rerun recordings of a pick: what the cameras saw, what perception chose, what the arm did.
+
+``open_recording(path)`` gives a Recorder that writes one ``.rrd`` file (the optional
+``rerun-sdk``, extra ``triangulang[rerun]``, imported only here and only when a recording is
+asked for). Everything is logged in the robot base frame, entity paths named as in the code:
+
+- ``world/base``: the base frame's axes;
+- ``world/cameras/<name>``: the camera pose ``T_world_cam`` (OpenCV frame: x right, y down,
+  z forward) and its pinhole K; under it ``image`` (rgb), ``depth`` [m] and ``masks/<kind>``
+  (the chosen target's and, when given, the ground truth's masks as segmentation images);
+- ``world/perception/``: ``target/points`` (the chosen instance's points), ``target/centroid``
+  (the fused centroid), ``target/grasp_point`` (where the pick aimed, when it differs),
+  ``target/extent`` (its box), ``neighbours/points``,
+  ``candidates`` (every candidate instance's box, coloured by instance, the chosen one
+  highlighted), ``references``; ``parse`` (the command's typed parse) and ``selection`` (the
+  reason) as text;
+- ``world/plan/{pregrasp,grasp,lift}``: the planned grasp frames, ``world/plan/opening_m``;
+- ``world/robot/tcp`` (a frame per state), ``world/robot/tcp_path``, ``world/robot/links``
+  (the arm as line segments from forward kinematics), ``robot/q_rad/<joint>`` and
+  ``robot/gripper_opening_m`` as scalars; on the ``time_s`` timeline (the backend's clock);
+- ``outcome``: success, failure code and errors, as text at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from manipulation.kinematics import JOINT_NAMES, fk, joint_frames
+
+CANDIDATE_COLOURS = np.array(
+    [[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66], [0, 114, 178],
+     [213, 94, 0], [204, 121, 167], [150, 150, 150]], np.uint8,
+)  # fmt: skip
+CHOSEN_COLOUR = (255, 40, 40)
+
+
+class RecordingUnavailable(RuntimeError):
+    """A recording was asked for but rerun-sdk is not installed (one-line reason)."""
+
+
+def require_rerun():
+    """The rerun module; RecordingUnavailable (one line) when rerun-sdk is not installed."""
+    try:
+        import rerun as rr
+    except ImportError as e:
+        raise RecordingUnavailable(
+            "--rerun needs the optional rerun-sdk: pip install 'triangulang[rerun]'"
+        ) from e
+    return rr
+
+
+class Recorder:
+    """Logs one pick to ``path`` (an .rrd file). Methods take the project's own records."""
+
+    def __init__(self, path: str | Path, name: str = "triangulang") -> None:
+        rr = require_rerun()
+        self.rr = rr
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.rec = rr.RecordingStream(name)
+        self.rec.save(str(self.path))
+        self.rec.log("world/base", rr.TransformAxes3D(0.2), static=True)
+
+    # ---- perception ------------------------------------------------------------------------
+    def log_capture(self, capture, masks: dict | None = None, target_masks=None) -> None:
+        """Every view of a perception Capture: pose, pinhole, image, depth; ``masks``: name ->
+        (H, W) int instance ids (e.g. the ground truth); target_masks (N, H, W) bool: the
+        chosen object's mask per view."""
+        rr = self.rr
+        for k, v in enumerate(capture.views):
+            base = f"world/cameras/{v.name}"
+            if v.T_world_cam is not None:
+                T = np.asarray(v.T_world_cam, float)
+                self.rec.log(base, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
+                             static=True)  # fmt: skip
+            if v.K is not None:
+                h, w = v.hw
+                self.rec.log(base, rr.Pinhole(image_from_camera=np.asarray(v.K, float),
+                                              resolution=[w, h]), static=True)  # fmt: skip
+            self.rec.log(f"{base}/image", rr.Image(v.rgb), static=True)
+            if v.depth_m is not None:
+                self.rec.log(f"{base}/depth", rr.DepthImage(np.asarray(v.depth_m, np.float32),
+                                                            meter=1.0), static=True)  # fmt: skip
+            if masks is not None and v.name in masks:
+                self.rec.log(f"{base}/masks/truth",
+                             rr.SegmentationImage(np.asarray(masks[v.name], np.uint16)),
+                             static=True)  # fmt: skip
+            if target_masks is not None and k < len(target_masks):
+                m = np.asarray(target_masks[k], np.uint8)
+                self.rec.log(f"{base}/masks/target", rr.SegmentationImage(m), static=True)
+
+    def log_perception(self, perceived, parse_json: dict | None = None) -> None:
+        """A Perceived-like answer (status, centroid_m, extent_m, points_m, obstacles_xy_m,
+        detail with candidates / chosen_index / references / selection_reason)."""
+        rr, rec = self.rr, self.rec
+        p = "world/perception"
+        if perceived.points_m is not None and len(perceived.points_m):
+            rec.log(f"{p}/target/points", rr.Points3D(np.asarray(perceived.points_m),
+                                                       colors=CHOSEN_COLOUR, radii=0.002),
+                    static=True)  # fmt: skip
+        obs = perceived.obstacles_xy_m
+        if obs is not None and len(obs) and np.shape(obs)[1] == 3:
+            rec.log(f"{p}/neighbours/points", rr.Points3D(np.asarray(obs), colors=(160, 160, 160),
+                                                           radii=0.0015), static=True)  # fmt: skip
+        c = perceived.centroid_m
+        if c is not None:
+            rec.log(f"{p}/target/centroid", rr.Points3D([np.asarray(c, float)],
+                                                         colors=CHOSEN_COLOUR, radii=0.006),
+                    static=True)  # fmt: skip
+            if perceived.grasp_center_m is not None:
+                rec.log(f"{p}/target/grasp_point",
+                        rr.Points3D([np.asarray(perceived.grasp_center_m, float)],
+                                    colors=(255, 255, 255), radii=0.005), static=True)  # fmt: skip
+            if perceived.extent_m is not None:
+                rec.log(f"{p}/target/extent", rr.Boxes3D(
+                    centers=[np.asarray(perceived.centroid_m, float)],
+                    sizes=[np.asarray(perceived.extent_m, float)], colors=CHOSEN_COLOUR),
+                    static=True)  # fmt: skip
+        detail = perceived.detail or {}
+        for key in ("candidates", "references"):
+            boxes = [b for b in detail.get(key) or [] if b.get("center_m") is not None]
+            if not boxes:
+                continue
+            chosen = detail.get("chosen_index" if key == "candidates" else "reference_index")
+            colours = [CHOSEN_COLOUR if i == chosen else tuple(CANDIDATE_COLOURS[i % 8])
+                       for i in range(len(boxes))]  # fmt: skip
+            rec.log(f"{p}/{key}", rr.Boxes3D(
+                centers=[b["center_m"] for b in boxes], sizes=[b["extent_m"] for b in boxes],
+                colors=colours, labels=[f"{key[:-1]} {i}" for i in range(len(boxes))]),
+                static=True)  # fmt: skip
+        text = {"status": perceived.status, "message": perceived.message,
+                "selection": detail.get("selection_reason")}  # fmt: skip
+        rec.log(f"{p}/selection", rr.TextDocument(json.dumps(text, indent=1)), static=True)
+        if parse_json is not None:
+            rec.log(f"{p}/parse", rr.TextDocument(json.dumps(parse_json, indent=1)), static=True)
+
+    # ---- manipulation ----------------------------------------------------------------------
+    def log_plan(self, plan) -> None:
+        """A GraspPlan's pre-grasp, grasp and lift frames and its opening [m]."""
+        rr = self.rr
+        for name, T in (("pregrasp", plan.T_base_pregrasp), ("grasp", plan.T_base_grasp),
+                        ("lift", plan.T_base_lift)):  # fmt: skip
+            T = np.asarray(T, float)
+            self.rec.log(f"world/plan/{name}",
+                         rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
+                         rr.TransformAxes3D(0.05), static=True)  # fmt: skip
+        self.rec.log("world/plan/opening_m", rr.TextDocument(f"{plan.opening_m:.4f} m"),
+                     static=True)  # fmt: skip
+
+    def log_states(self, samples) -> None:
+        """Robot states over time: rows with t_s, q_rad (6,), T_base_tcp (4, 4) and
+        gripper_opening_m (the sim trace, or states read from RTDE)."""
+        rr, rec = self.rr, self.rec
+        path = []
+        for s in samples:
+            rec.set_time("time_s", duration=float(s.t_s))
+            T = np.asarray(s.T_base_tcp, float)
+            rec.log("world/robot/tcp", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+            frames = joint_frames(np.asarray(s.q_rad, float))
+            rec.log("world/robot/links", rr.LineStrips3D([[F[:3, 3] for F in frames]],
+                                                         colors=(80, 140, 220)))  # fmt: skip
+            for name, q in zip(JOINT_NAMES, s.q_rad, strict=True):
+                rec.log(f"robot/q_rad/{name}", rr.Scalars(float(q)))
+            rec.log("robot/gripper_opening_m", rr.Scalars(float(s.gripper_opening_m)))
+            path.append(T[:3, 3])
+        if path:
+            rec.log("world/robot/tcp_path", rr.LineStrips3D([path], colors=(255, 255, 255)),
+                    static=True)  # fmt: skip
+
+    def log_outcome(self, outcome: dict) -> None:
+        text = json.dumps(outcome, indent=1, default=str)
+        self.rec.log("outcome", self.rr.TextDocument(text), static=True)
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def open_recording(path: str | Path, name: str = "triangulang") -> Recorder:
+    """A Recorder writing ``path``; raises RecordingUnavailable without rerun-sdk."""
+    return Recorder(path, name)
+
+
+def viewer_command(path: str | Path, display: bool) -> tuple[list[str] | None, str]:
+    """(the command that opens ``path`` in a viewer, or None; what to tell the user). With a
+    display: the native viewer; without one: how to serve it to a browser."""
+    require_rerun()
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such recording")
+    exe = [sys.executable, "-m", "rerun"]
+    if display:
+        return [*exe, str(p)], f"opening {p} in the Rerun viewer"
+    return None, (
+        f"no display here: serve {p} to a browser with `{' '.join(exe)} --web-viewer {p}` "
+        "(it prints the URL; forward the port over ssh), or copy the file to a machine with a "
+        f"display and run `rerun {p.name}`"
+    )
+
+
+class StateRow(NamedTuple):
+    """One robot state for ``Recorder.log_states``: t_s [s], q_rad (6,), T_base_tcp (4, 4),
+    gripper_opening_m [m]."""
+
+    t_s: float
+    q_rad: np.ndarray
+    T_base_tcp: np.ndarray
+    gripper_opening_m: float
+
+
+def planned_states(trajectories, q_start_rad, T_flange_tcp, openings_m) -> list[StateRow]:
+    """The rows of a plan's sampled joint trajectories end to end (a dry run's motion), the
+    gripper opening of each segment from ``openings_m`` (one per trajectory; None for a
+    gripper command, drawn as 0.5 s standing still)."""
+    rows, t0, q = [], 0.0, np.asarray(q_start_rad, float)
+    for traj, opening in zip(trajectories, openings_m, strict=True):
+        if traj is None:  # a gripper command: the arm holds still while the fingers move
+            rows.append(StateRow(t0, q, fk(q, T_flange_tcp), float(opening)))
+            t0 += 0.5
+            continue
+        for t, qk in zip(traj.t_s, traj.q_rad, strict=True):
+            rows.append(StateRow(t0 + float(t), qk, fk(qk, T_flange_tcp), float(opening)))
+        t0 += float(traj.t_s[-1]) + 1e-3
+        q = traj.q_rad[-1]
+    if not rows:
+        rows.append(StateRow(0.0, q, fk(q, T_flange_tcp), float("nan")))
+    return rows
+
+
+class StatePoller:
+    """Reads ``backend.get_arm_state()`` every period_s [s] on a thread while a pick runs (the
+    RTDE state stream of a real arm), as StateRows on the poller's own clock."""
+
+    def __init__(self, backend, period_s: float = 0.05) -> None:
+        self.backend, self.period_s = backend, period_s
+        self.rows: list[StateRow] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        t0 = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                s = self.backend.get_arm_state()
+            except Exception:  # noqa: BLE001 - a lost state read ends the log, not the pick
+                return
+            self.rows.append(StateRow(time.monotonic() - t0, np.asarray(s.q_rad, float),
+                                      np.asarray(s.T_base_tcp, float),
+                                      float(s.gripper_opening_m)))  # fmt: skip
+            self._stop.wait(self.period_s)
+
+    def __enter__(self) -> StatePoller:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+
+class Located(NamedTuple):
+    """A perception LocateResult as ``Recorder.log_perception`` reads it."""
+
+    status: str
+    message: str
+    centroid_m: np.ndarray | None
+    extent_m: np.ndarray | None
+    detail: dict
+    points_m: np.ndarray | None = None
+    obstacles_xy_m: np.ndarray | None = None
+    grasp_center_m: np.ndarray | None = None
+
+
+def located_view(result) -> Located:
+    """The fields of a perception LocateResult the recording logs."""
+    return Located(result.status, result.message, result.centroid_m, result.extent_m,
+                   result.to_json())  # fmt: skip
+
+
+def openings(staged_commands, start_opening_m: float = 0.085) -> list[float]:
+    """The gripper opening [m] during each (stage, command) of a pick's command list: the last
+    GripperMove's opening (``start_opening_m`` before the first)."""
+    out, now = [], start_opening_m
+    for _, c in staged_commands:
+        now = float(getattr(c, "opening_m", now))
+        out.append(now)
+    return out

@@ -18,8 +18,11 @@ def read_back(path) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = defaultdict(list)
     for c in rr_chunk.RrdReader(path).stream().to_chunks():
         b = c.to_record_batch()
-        keep = [n for n, f in zip(b.schema.names, b.schema, strict=True)
-                if not str(f.type).startswith(("timestamp", "duration"))]  # the time indexes
+        keep = [
+            n
+            for n, f in zip(b.schema.names, b.schema, strict=True)
+            if not str(f.type).startswith(("timestamp", "duration"))
+        ]  # the time indexes
         cols = b.select(keep).to_pydict()
         for i in range(c.num_rows):
             out[c.entity_path].append({k: v[i] for k, v in cols.items()})

@@ -32,8 +32,9 @@ def test_markdown_and_plot_from_a_document(tmp_path):
     cell = {"episodes": 10, "success_rate": 0.9, "grounding_accuracy": 1.0,
             "median_localization_error_m": 0.0012, "p90_localization_error_m": 0.004,
             "median_grasp_error_m": 0.0008, "failures": {}}  # fmt: skip
+    table = {r: {"trianguLang": cell, "oracle": cell} for r in ("none", "all")}
     doc = {"n": 10, "seed": 1, "geometry": "calibrated", "modes": ["trianguLang", "oracle"],
-           "table": {r: {"trianguLang": cell, "oracle": cell} for r in ("none", "all")}}  # fmt: skip
+           "table": table}  # fmt: skip
     md = markdown(doc)
     assert "| none | 90.0% | 100.0% | 90.0% | 100.0% | 1.2 | 4.0 | 0.8 | 0.8 |" in md
     assert write_plot(tmp_path / "r.png", doc).stat().st_size > 5_000

@@ -85,9 +85,7 @@ def plan_grasp(
     neighbour (clearance under BLOCKED_CLEARANCE_M at every yaw tried): GraspError "blocked"."""
     plan = plan_candidate(centroid_m, q_current_rad, obstacles_xy_m=obstacles_xy_m,
                           config=config, **shape)  # fmt: skip
-    # a rim grasp's palm stands over the wall, not over what rests inside the vessel
-    body = plan.source != "rim"
-    if body and overhead_obstacle(plan.T_base_grasp, obstacles_xy_m):
+    if overhead_obstacle(plan.T_base_grasp, palm_obstacles(plan, centroid_m, obstacles_xy_m)):
         raise GraspError(
             "blocked",
             f"something under the palm (on the object, or a taller neighbour) is higher than "
@@ -103,6 +101,16 @@ def plan_grasp(
             plan.width_m,
         )
     return plan
+
+
+def palm_obstacles(plan: GraspPlan, centroid_m, obstacles_m):
+    """The obstacle points the palm of ``plan`` may meet: for a rim grasp, not those inside the
+    vessel (what rests in a bowl or on a plate stays below the palm over the wall)."""
+    if obstacles_m is None or plan.source != "rim" or np.shape(obstacles_m)[1] != 3:
+        return obstacles_m
+    P = np.asarray(obstacles_m, dtype=float)
+    inside = np.hypot(*(P[:, :2] - np.asarray(centroid_m, float)[:2]).T) < 0.5 * plan.length_m
+    return P[~inside]
 
 
 def plan_candidate(
@@ -165,7 +173,13 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
     are re-yawed: square ones by 90 deg, round classes (config.round_classes) every 15 deg;
     candidates nearest the original yaw first; the clearest wins if none is clear enough."""
     need = config.min_finger_clearance_m
-    clear = finger_clearance_m(plan.T_base_grasp, plan.opening_m, obstacles, config.gripper)
+
+    def clearance(p: GraspPlan) -> float:  # the fingers' gap; -1 when the palm meets something
+        if overhead_obstacle(p.T_base_grasp, obstacles):
+            return -1.0
+        return finger_clearance_m(p.T_base_grasp, p.opening_m, obstacles, config.gripper)
+
+    clear = clearance(plan)
     is_round = class_hint in config.round_classes
     if (
         clear >= need
@@ -186,7 +200,7 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
                                        q_current_rad=q_current_rad, **kw)  # fmt: skip
         except GraspError:
             continue
-        cl = finger_clearance_m(cand.T_base_grasp, cand.opening_m, obstacles, config.gripper)
+        cl = clearance(cand)
         if cl >= need:
             return cand
         if cl > best[0]:

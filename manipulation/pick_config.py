@@ -48,7 +48,9 @@ class PickConfig:
     grip_force_n: float = 60.0
     min_held_opening_m: float = 0.003
     rim_classes: tuple[str, ...] = ("bowl", "plate")
-    round_classes: tuple[str, ...] = ("ball", "can", "bottle")
+    round_classes: tuple[str, ...] = (
+        "ball", "can", "bottle", "apple", "pear", "glass", "canister", "shaker",
+    )  # fmt: skip
     min_finger_clearance_m: float = 0.008
     retreat_on_failure: bool = True
 

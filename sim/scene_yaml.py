@@ -90,6 +90,8 @@ _SHAPE_KEYS = sorted({k for c in load_vocabulary().classes.values() for k in c.s
 def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
     keys = {"name", "class", "color", "xy", "yaw_deg", "size", "rgb", "finish", "on", "shape",
             "pattern"}  # fmt: skip
+    if isinstance(d, dict) and True in d and "on" not in d:
+        d = {("on" if k is True else k): v for k, v in d.items()}  # YAML 1.1 reads `on:` as true
     d = p.mapping(d, f, keys)
     shape = p.mapping(d.get("shape") or {}, f"{f}.shape", set(_SHAPE_KEYS))
     for k in ("name", "class", "color", "xy"):

@@ -66,3 +66,19 @@ def test_touching_is_allowed_and_overlap_refused():
     cfg.with_objects((a, ObjectSpec("b", "can", "red", (0.60 + two_radii, 0.0))))  # touching
     with pytest.raises(SceneError, match="overlaps"):
         cfg.with_objects((a, ObjectSpec("b", "can", "red", (0.60 + two_radii - 0.004, 0.0))))
+
+
+def test_the_cluttered_scene_file_loads_settles_and_holds_still():
+    from importlib import resources
+
+    path = str(resources.files("scenes") / "tabletop_cluttered.yaml")
+    cfg = load_scene(path)  # `on:` is read as a key even though YAML 1.1 calls it true
+    assert {o.name: o.on for o in cfg.objects if o.on} == {
+        "apple_0": "plate_0", "cube_0": "box_0", "ball_0": "bowl_0"}  # fmt: skip
+    assert cfg.sensor is not None and cfg.sensor.calibration.rot_deg == 0.3
+    with World(cfg) as w:
+        before = {s.name: s.center_world.copy() for s in w.object_states()}
+        w.step(int(round(1.0 / w.model.opt.timestep)))
+        drift = max(float(np.linalg.norm(w.object_state(n).center_world - p))
+                    for n, p in before.items())  # fmt: skip
+        assert drift < 0.001

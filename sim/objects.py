@@ -210,6 +210,7 @@ def load_vocabulary(path: str | None = None) -> Vocabulary:
     return Vocabulary(colors, color_syn, classes, str(src))
 
 
+ROLLING_CLASSES = ("ball", "apple", "pear")  # spheres: they get rolling friction
 PATTERNS = ("plain", "stripes", "two_tone")
 SECOND_TONE_VALUE = 0.6  # the second tone of a pattern: the same hue, this much of the value
 
@@ -240,8 +241,9 @@ def object_geom_params(spec: ClassSpec, rgb: tuple[float, float, float], size: f
     colours = pattern_colours(len(geoms), pattern, rgb)
     total = spec.mass_kg * size**3
     vol = sum(g.volume_m3 for g in geoms)
-    # ball: rolling friction stops it from creeping away; others: torsional friction for grasps
-    condim, friction = (6, [0.9, 0.005, 0.0005]) if spec.name == "ball" else (4, [0.9, 0.005, 0.0])
+    # round bodies: rolling friction stops them creeping away; others: torsional friction
+    rolls = spec.name in ROLLING_CLASSES
+    condim, friction = (6, [0.9, 0.005, 0.0005]) if rolls else (4, [0.9, 0.005, 0.0])
     return [
         dict(
             kind=g.kind,

@@ -304,7 +304,6 @@ def pick(
             return result(
                 False,
                 "dropped",
-                "blocked",
                 f"after the lift the fingers are at {opening * 1000:.1f}"
                 " mm: the object slipped out",
             )

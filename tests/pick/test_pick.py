@@ -203,3 +203,25 @@ def test_gripper_command_from_a_slightly_negative_measured_opening(monkeypatch):
         monkeypatch.setattr(world, "gripper_opening_m", lambda: next(readings, None) or measured())
         be.set_gripper(0.04)  # ramps from the clamped 0.0, not from -2.5 mm
         assert abs(measured() - 0.04) < 0.003
+
+
+def test_an_object_that_slips_out_after_the_lift_is_reported_dropped(cube_world):
+    import dataclasses
+
+    class Slippery(SimBackend):  # the gripper reports nothing held once the arm has lifted
+        lifted = False
+
+        def move_linear(self, T_base_tcp, speed_m_s, accel_m_s2):
+            up = T_base_tcp[2, 3] > self.get_state().T_base_tcp[2, 3] + 0.05
+            super().move_linear(T_base_tcp, speed_m_s, accel_m_s2)
+            self.lifted = self.lifted or up
+
+        def get_state(self):
+            s = super().get_state()
+            return dataclasses.replace(s, gripper_object_detected=False) if self.lifted else s
+
+    b = Slippery(cube_world)
+    b.connect()
+    res = pick(np.array([0.60, 0.05, 0.025]), b, extent_m=(0.05, 0.05, 0.05))
+    assert not res.success and res.reason == "dropped" and res.stage == "verify"
+    assert "slipped out" in res.message

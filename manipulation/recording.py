@@ -156,23 +156,32 @@ class Recorder:
 
     def log_states(self, samples) -> None:
         """Robot states over time: rows with t_s, q_rad (6,), T_base_tcp (4, 4) and
-        gripper_opening_m (the sim trace, or states read from RTDE)."""
+        gripper_opening_m (the sim trace, or states read from RTDE), sent as columns (one
+        batch per entity, not a log call per state: a long trace costs milliseconds)."""
         rr, rec = self.rr, self.rec
-        path = []
-        for s in samples:
-            rec.set_time("time_s", duration=float(s.t_s))
-            T = np.asarray(s.T_base_tcp, float)
-            rec.log("world/robot/tcp", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-            frames = joint_frames(np.asarray(s.q_rad, float))
-            rec.log("world/robot/links", rr.LineStrips3D([[F[:3, 3] for F in frames]],
-                                                         colors=(80, 140, 220)))  # fmt: skip
-            for name, q in zip(JOINT_NAMES, s.q_rad, strict=True):
-                rec.log(f"robot/q_rad/{name}", rr.Scalars(float(q)))
-            rec.log("robot/gripper_opening_m", rr.Scalars(float(s.gripper_opening_m)))
-            path.append(T[:3, 3])
-        if path:
-            rec.log("world/robot/tcp_path", rr.LineStrips3D([path], colors=(255, 255, 255)),
-                    static=True)  # fmt: skip
+        if not samples:
+            return
+        t = np.array([float(s.t_s) for s in samples])
+        q = np.array([np.asarray(s.q_rad, float) for s in samples])
+        T = np.array([np.asarray(s.T_base_tcp, float) for s in samples])
+        grip = np.array([float(s.gripper_opening_m) for s in samples])
+        times = [rr.TimeColumn("time_s", duration=t)]
+        rec.send_columns("world/robot/tcp", indexes=times,
+                         columns=rr.Transform3D.columns(translation=T[:, :3, 3],
+                                                        mat3x3=T[:, :3, :3]))  # fmt: skip
+        links = joint_frames(q)[:, :, :3, 3]  # (N, 7, 3): base, then each joint frame
+        rec.send_columns("world/robot/links", indexes=times,
+                         columns=rr.LineStrips3D.columns(strips=list(links)).partition(
+                             [1] * len(t)))  # fmt: skip
+        for j, name in enumerate(JOINT_NAMES):
+            rec.send_columns(f"robot/q_rad/{name}", indexes=times,
+                             columns=rr.Scalars.columns(scalars=q[:, j]))  # fmt: skip
+        rec.send_columns("robot/gripper_opening_m", indexes=times,
+                         columns=rr.Scalars.columns(scalars=grip))  # fmt: skip
+        rec.log("world/robot/links", rr.LineStrips3D.from_fields(colors=(80, 140, 220)),
+                static=True)  # fmt: skip
+        rec.log("world/robot/tcp_path", rr.LineStrips3D([T[:, :3, 3]], colors=(255, 255, 255)),
+                static=True)  # fmt: skip
 
     def log_outcome(self, outcome: dict) -> None:
         text = json.dumps(outcome, indent=1, default=str)

@@ -64,6 +64,16 @@ PALM_ABOVE_TCP_M = 0.060
 PALM_MARGIN_M = 0.003
 
 
+def outside_vessel(obstacles_m: np.ndarray | None, centre_xy_m, radius_m: float):
+    """The obstacle points (M, 3) outside a vessel of plan-view radius_m [m] around
+    centre_xy_m: what rests in a bowl or on a plate stays below a palm over its wall.
+    Points without heights (M, 2) or None come back unchanged."""
+    if obstacles_m is None or np.shape(obstacles_m)[1] != 3:
+        return obstacles_m
+    P = np.asarray(obstacles_m, dtype=float)
+    return P[np.hypot(*(P[:, :2] - np.asarray(centre_xy_m, float)[:2]).T) >= radius_m]
+
+
 def overhead_obstacle(T_base_grasp: np.ndarray, obstacles_m: np.ndarray | None) -> bool:
     """True when an obstacle point (M, 3) under the palm's plan view is taller than the palm's
     underside at the grasp: something rests on the object, or a tall neighbour stands in the

@@ -16,7 +16,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from manipulation.backends.base import BackendError, NotConnectedError, RobotBackend
-from manipulation.clearance import BLOCKED_CLEARANCE_M, finger_clearance_m, overhead_obstacle
+from manipulation.clearance import (
+    BLOCKED_CLEARANCE_M,
+    finger_clearance_m,
+    outside_vessel,
+    overhead_obstacle,
+)
 from manipulation.grasp import (
     GraspError,
     GraspPlan,
@@ -85,7 +90,10 @@ def plan_grasp(
     neighbour (clearance under BLOCKED_CLEARANCE_M at every yaw tried): GraspError "blocked"."""
     plan = plan_candidate(centroid_m, q_current_rad, obstacles_xy_m=obstacles_xy_m,
                           config=config, **shape)  # fmt: skip
-    if overhead_obstacle(plan.T_base_grasp, palm_obstacles(plan, centroid_m, obstacles_xy_m)):
+    palm = obstacles_xy_m  # a rim grasp's palm stands over the wall, not over the inside
+    if plan.source == "rim":
+        palm = outside_vessel(obstacles_xy_m, centroid_m, 0.5 * plan.length_m)
+    if overhead_obstacle(plan.T_base_grasp, palm):
         raise GraspError(
             "blocked",
             f"something under the palm (on the object, or a taller neighbour) is higher than "
@@ -101,16 +109,6 @@ def plan_grasp(
             plan.width_m,
         )
     return plan
-
-
-def palm_obstacles(plan: GraspPlan, centroid_m, obstacles_m):
-    """The obstacle points the palm of ``plan`` may meet: for a rim grasp, not those inside the
-    vessel (what rests in a bowl or on a plate stays below the palm over the wall)."""
-    if obstacles_m is None or plan.source != "rim" or np.shape(obstacles_m)[1] != 3:
-        return obstacles_m
-    P = np.asarray(obstacles_m, dtype=float)
-    inside = np.hypot(*(P[:, :2] - np.asarray(centroid_m, float)[:2]).T) < 0.5 * plan.length_m
-    return P[~inside]
 
 
 def plan_candidate(

@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from manipulation.gripper import DEFAULT_GRIPPER
 from manipulation.kinematics import JOINT_NAMES, fk, joint_frames
 
 CANDIDATE_COLOURS = np.array(
@@ -299,7 +300,7 @@ def located_view(result) -> Located:
                    result.to_json())  # fmt: skip
 
 
-def openings(staged_commands, start_opening_m: float = 0.085) -> list[float]:
+def openings(staged_commands, start_opening_m: float = DEFAULT_GRIPPER.stroke_m) -> list[float]:
     """The gripper opening [m] during each (stage, command) of a pick's command list: the last
     GripperMove's opening (``start_opening_m`` before the first)."""
     out, now = [], start_opening_m

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipulation.clearance import finger_clearance_m, overhead_obstacle
+from manipulation.clearance import finger_clearance_m, outside_vessel, overhead_obstacle
 from manipulation.grasp import GraspConfig, GraspError, GraspPlan, top_down_tcp, wrap_pi
 from manipulation.gripper import DEFAULT_GRIPPER, GripperSpec
 from manipulation.ik import ik_nearest
@@ -110,10 +110,7 @@ def plan_rim_grasp(
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise GraspError("bad_input", f"centroid_m must be 3 finite values, got {c!r}")
     R, H = float(outer_radius_m), float(height_m)
-    outside = None  # neighbours' points outside the vessel (what rests inside stays below)
-    if obstacles_xy_m is not None and np.shape(obstacles_xy_m)[1] == 3:
-        P = np.asarray(obstacles_xy_m, dtype=float)
-        outside = P[np.hypot(*(P[:, :2] - c[:2]).T) >= R]
+    outside = outside_vessel(obstacles_xy_m, c, R)
     if not (math.isfinite(R) and math.isfinite(H) and R > 0.0 and H > 0.0):
         raise GraspError("bad_input", f"outer_radius_m={R}, height_m={H} must be finite > 0")
     z_tcp = max(H - rim.grip_depth_m, rim.min_tcp_height_m, config.min_fingertip_height_m)
@@ -172,7 +169,7 @@ def plan_rim_grasp(
         plan = GraspPlan(T_pre, T_grasp, T_lift, float(opening), rim.wall_m, 2.0 * R, H,
                          float(yaw), False, "rim", q_pre, q_grasp)  # fmt: skip
         clear = finger_clearance_m(T_grasp, opening, obstacles_xy_m, gripper)
-        if outside is not None and overhead_obstacle(T_grasp, outside):
+        if overhead_obstacle(T_grasp, outside):
             clear = -1.0  # the palm over this rim point meets a taller neighbour
         if clear >= min_clearance_m:
             return plan

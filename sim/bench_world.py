@@ -86,9 +86,9 @@ def render_rates(n: int, seed: int, min_s: float = 1.0) -> dict:
             w.render(names)  # warm-up
             t0, c0, k = time.perf_counter(), time.process_time(), 0
             while time.perf_counter() - t0 < min_s:
-                views = w.render(names)
-                masks = [w.instance_mask(v) for v in views]
-                k += len(views)
+                for v in w.render(names):
+                    w.instance_mask(v)
+                    k += 1
             plain[0] += k
             plain[1] += time.perf_counter() - t0
             plain[2] += time.process_time() - c0
@@ -101,7 +101,6 @@ def render_rates(n: int, seed: int, min_s: float = 1.0) -> dict:
             noisy[0] += k
             noisy[1] += time.perf_counter() - t0
             noisy[2] += time.process_time() - c0
-            del masks
     return {
         "views_per_s_640x480": plain[0] / plain[1],
         "views_per_cpu_s_640x480": plain[0] / plain[2],

@@ -84,16 +84,14 @@ class _Parser:
         return tuple(v)
 
 
-_SHAPE_KEYS = sorted({k for c in load_vocabulary().classes.values() for k in c.shape})
-
-
 def parse_object(p: _Parser, d, f: str) -> ObjectSpec:
     keys = {"name", "class", "color", "xy", "yaw_deg", "size", "rgb", "finish", "on", "shape",
             "pattern"}  # fmt: skip
     if isinstance(d, dict) and True in d and "on" not in d:
         d = {("on" if k is True else k): v for k, v in d.items()}  # YAML 1.1 reads `on:` as true
     d = p.mapping(d, f, keys)
-    shape = p.mapping(d.get("shape") or {}, f"{f}.shape", set(_SHAPE_KEYS))
+    raw = d.get("shape") or {}  # its keys are checked against the class (validate_objects)
+    shape = p.mapping(raw, f"{f}.shape", set(raw) if isinstance(raw, dict) else set())
     for k in ("name", "class", "color", "xy"):
         if k not in d:
             raise p.err(f"{f}.{k}", "required")

@@ -24,15 +24,13 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from sim.robustness import run_robustness
+    from sim.robustness import markdown, run_robustness
 
     if args.n < 1 or args.workers < 1:
         raise SystemExit("--n and --workers must be >= 1")
     doc = run_robustness(args.n, args.seed, args.out, tuple(args.perception), tuple(args.axes),
                          workers=args.workers, resume=args.resume,
                          checkpoints=args.checkpoints)  # fmt: skip
-    from sim.robustness import markdown
-
     print(markdown(doc))
     print(f"wrote {args.out / 'robustness.md'}, robustness.json, robustness.png")
     return 0

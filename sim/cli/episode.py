@@ -82,10 +82,10 @@ def run(args) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if args.rerun is not None:
-        from manipulation.recording import RecordingUnavailable, open_recording
+        from manipulation.recording import RecordingUnavailable, require_rerun
 
         try:  # fail before the episode, not after it
-            open_recording(args.rerun).close()
+            require_rerun()
         except RecordingUnavailable as e:
             print(f"error: {e}", file=sys.stderr)
             return 2

@@ -19,6 +19,10 @@ asked for). Everything is logged in the robot base frame, entity paths named as 
   (the arm as line segments from forward kinematics), ``robot/q_rad/<joint>`` and
   ``robot/gripper_opening_m`` as scalars; on the ``time_s`` timeline (the backend's clock);
 - ``outcome``: success, failure code and errors, as text at the end.
+
+With the capture, the recording carries its own layout (a Rerun blueprint): the 3D base frame
+beside each camera's image with the target's mask over it, the outcome, the selection and the
+parse as text, the joints and the gripper over time.
 """
 
 from __future__ import annotations
@@ -40,6 +44,12 @@ CANDIDATE_COLOURS = np.array(
      [213, 94, 0], [204, 121, 167], [150, 150, 150]], np.uint8,
 )  # fmt: skip
 CHOSEN_COLOUR = (255, 40, 40)
+
+
+def TARGET_CLASSES(rr):  # noqa: N802 (a constant, built once the SDK is imported)
+    """A target mask's classes: 0 see-through, 1 the chosen object's colour, half opaque."""
+    return rr.AnnotationContext([(0, "background", (0, 0, 0, 0)),
+                                 (1, "target", (*CHOSEN_COLOUR, 140))])  # fmt: skip
 
 
 class RecordingUnavailable(RuntimeError):
@@ -95,7 +105,9 @@ class Recorder:
                              static=True)  # fmt: skip
             if target_masks is not None and k < len(target_masks):
                 m = np.asarray(target_masks[k], np.uint8)
-                self.rec.log(f"{base}/masks/target", rr.SegmentationImage(m), static=True)
+                self.rec.log(f"{base}/masks/target", TARGET_CLASSES(rr), rr.SegmentationImage(m),
+                             static=True)  # fmt: skip
+        self.rec.send_blueprint(layout([v.name for v in capture.views]))
 
     def log_perception(self, perceived, parse_json: dict | None = None) -> None:
         """A Perceived-like answer (status, centroid_m, extent_m, points_m, obstacles_xy_m,
@@ -197,6 +209,45 @@ class Recorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+# the 3D view's eye: in front of the table, to the right of the arm and above it [m]
+EYE_POSITION_M = (1.25, -0.7, 0.6)
+EYE_TARGET_M = (0.6, 0.0, 0.05)
+
+
+def layout(camera_names: list[str]):
+    """A Rerun blueprint for one pick: the base frame in 3D (left, large: the camera frusta,
+    perception's points and boxes, the plan, the arm; not the images and depth clouds, which
+    would bury them), one 2D view per camera (image and the target's mask), the outcome /
+    selection / parse as text and the robot's scalars over time."""
+    import rerun.blueprint as rrb
+
+    cams = [rrb.Spatial2DView(name=n, origin=f"world/cameras/{n}",
+                              contents=["$origin/image", "$origin/masks/target"])
+            for n in camera_names]  # fmt: skip
+    hide = [f"- $origin/cameras/{n}/{sub}" for n in camera_names
+            for sub in ("image", "depth", "masks/**")]  # fmt: skip
+    space = rrb.Spatial3DView(
+        name="base frame", origin="world", contents=["+ $origin/**", *hide],
+        eye_controls=rrb.EyeControls3D(position=EYE_POSITION_M, look_target=EYE_TARGET_M,
+                                       eye_up=(0.0, 0.0, 1.0)))  # fmt: skip
+    text = rrb.Horizontal(
+        rrb.TextDocumentView(name="outcome", origin="outcome"),
+        rrb.TextDocumentView(name="selection", origin="world/perception/selection"),
+        rrb.TextDocumentView(name="parse", origin="world/perception/parse"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(space, text, row_shares=[3, 1]),
+            rrb.Vertical(rrb.Grid(*cams), rrb.TimeSeriesView(name="joints [rad], gripper [m]",
+                                                             origin="robot"),
+                         row_shares=[3, 1]),
+            column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
+    )  # fmt: skip
 
 
 def open_recording(path: str | Path, name: str = "triangulang") -> Recorder:

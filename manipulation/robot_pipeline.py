@@ -15,6 +15,7 @@ Exit codes: 0 done (dry run or picked), 1 nothing to pick (not found, unplannabl
 
 from __future__ import annotations
 
+import contextlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -147,6 +148,9 @@ def run_robot(args: RobotRequest, seams: RobotSeams) -> RobotOutcome:  # noqa: C
         print(f"REFUSED: {why}; nothing moved")
         return out_(EXIT_REFUSED)
     backend = recorder = None
+    # perception, planning and prompts while a scan's session is open: the arm holds still
+    # (a relaxed watchdog between moves, RobotBackend.idle), up to the pick's first move
+    still = contextlib.ExitStack()
     if args.rerun is not None:
         from manipulation.recording import RecordingUnavailable, open_recording
 
@@ -167,6 +171,7 @@ def run_robot(args: RobotRequest, seams: RobotSeams) -> RobotOutcome:  # noqa: C
         config = real_pick_config()
         if args.scan:
             backend = seams.connect(args.host)
+            still.enter_context(backend.idle())
             q_safe = np.asarray(backend.get_state().q_rad, float)
             tcp = np.asarray(backend.get_state().T_base_tcp)[:3, 3]
             if not seams.confirm(
@@ -251,8 +256,9 @@ def run_robot(args: RobotRequest, seams: RobotSeams) -> RobotOutcome:  # noqa: C
             return out_(EXIT_REFUSED)
 
         def perceive_again():
-            cap = acquire(args, cals, backend, localizer, seams, say=print)
-            res = localizer.locate(cap, parsed)
+            with backend.idle():
+                cap = acquire(args, cals, backend, localizer, seams, say=print)
+                res = localizer.locate(cap, parsed)
             print(f"perception again: {res.status}: {res.message}")
             if not res.found:
                 return None
@@ -290,6 +296,7 @@ def run_robot(args: RobotRequest, seams: RobotSeams) -> RobotOutcome:  # noqa: C
             poller_rows.extend(poller.rows)
             return res
 
+        still.close()  # the pick's moves: the strict watchdog throughout
         ex = execute_pick(backend, target, config=config, q_safe_rad=q_safe,
                           place_for=place_for, perceive_again=perceive_again,
                           confirm_retry=confirm_retry, retries=args.retries, run=run)  # fmt: skip
@@ -314,6 +321,8 @@ def run_robot(args: RobotRequest, seams: RobotSeams) -> RobotOutcome:  # noqa: C
         print(f"robot error: {e}")
         return out_(EXIT_ROBOT)
     finally:
+        with contextlib.suppress(BackendError):
+            still.close()
         if backend is not None:
             backend.disconnect()
         if recorder is not None:

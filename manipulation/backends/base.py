@@ -8,6 +8,7 @@ radians. Backends execute only; validation against the safety envelope happens i
 from __future__ import annotations
 
 import abc
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,12 @@ class RobotBackend(abc.ABC):
     @abc.abstractmethod
     def stop(self) -> None:
         """Decelerate and halt any motion now."""
+
+    def idle(self) -> contextlib.AbstractContextManager:
+        """A stretch in which the arm holds still (perception, planning, a prompt): a backend
+        with a communication watchdog relaxes it meanwhile, so a busy process is not taken
+        for a dead one; every move inside is guarded as strictly as outside. Default: no-op."""
+        return contextlib.nullcontext(self)
 
     def __enter__(self) -> RobotBackend:
         self.connect()

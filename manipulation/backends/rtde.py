@@ -11,6 +11,7 @@ The communication watchdog is armed at connect and kicked in every monitor cycle
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -56,6 +57,7 @@ class RTDEConfig:
     connect_timeout_s: float = 3.0
     reconnect_attempts: int = 2
     watchdog_hz: float = 5.0  # the arm halts 0.2 s after this process stops kicking
+    idle_watchdog_hz: float = 0.5  # ... or 2 s while it holds still (RTDEBackend.idle)
     monitor_period_s: float = 0.01
     stale_after_s: float = 0.2
     deviation_m: float = 0.01
@@ -75,6 +77,7 @@ class RTDEConfig:
         for name in (
             "connect_timeout_s",
             "watchdog_hz",
+            "idle_watchdog_hz",
             "monitor_period_s",
             "stale_after_s",
             "deviation_m",
@@ -88,6 +91,8 @@ class RTDEConfig:
                 raise ValueError(f"RTDEConfig.{name} must be finite and > 0, got {v}")
         if 1.0 / self.watchdog_hz <= 2 * self.monitor_period_s:
             raise ValueError("watchdog period must exceed two monitor periods")
+        if self.idle_watchdog_hz > self.watchdog_hz:
+            raise ValueError("idle_watchdog_hz must not exceed watchdog_hz")
         if not 0 <= self.reconnect_attempts <= 10:
             raise ValueError(f"reconnect_attempts must be in 0..10, got {self.reconnect_attempts}")
 
@@ -107,6 +112,7 @@ class RTDEBackend(RobotBackend):
         self._gripper_object = False
         self._lock = threading.Lock()  # one control command at a time
         self._heartbeat: Heartbeat | None = None
+        self._idle_depth = 0  # > 0 inside idle(): the watchdog is relaxed between moves
 
     # ----- connection -----
     def connect(self) -> None:
@@ -199,6 +205,27 @@ class RTDEBackend(RobotBackend):
             raise NotConnectedError("RTDEBackend is not connected; call connect() first")
         return self._c, self._r
 
+    def _set_watchdog(self, hz: float) -> None:
+        c, _ = self._interfaces()
+        with self._lock:
+            self._require(c.setWatchdog(hz), "setWatchdog")
+
+    @contextlib.contextmanager
+    def idle(self):
+        """The arm holds still: the watchdog allows 1 / idle_watchdog_hz between kicks (a
+        forward pass or a plot can starve the kick thread for longer than 0.2 s on a busy
+        machine, and a watchdog stop then refuses the next move); each move inside arms the
+        strict limit for its duration; the strict limit is back when the stretch ends."""
+        self._idle_depth += 1
+        if self._idle_depth == 1:
+            self._set_watchdog(self.config.idle_watchdog_hz)
+        try:
+            yield self
+        finally:
+            self._idle_depth -= 1
+            if self._idle_depth == 0 and self._c is not None and self._c.isConnected():
+                self._set_watchdog(self.config.watchdog_hz)
+
     @staticmethod
     def _require(ok: bool, what: str) -> None:
         if not ok:
@@ -277,6 +304,17 @@ class RTDEBackend(RobotBackend):
             raise BackendError(f"moveL ended {err * 1000:.2f} mm from the target")
 
     def _run(self, start, what: str, duration_s: float, deviation) -> None:
+        if not self._idle_depth:
+            return self._run_guarded(start, what, duration_s, deviation)
+        self._set_watchdog(self.config.watchdog_hz)  # a move inside an idle stretch: strict
+        try:
+            return self._run_guarded(start, what, duration_s, deviation)
+        finally:
+            if self._c is not None and self._c.isConnected():
+                with contextlib.suppress(BackendError, RuntimeError):
+                    self._set_watchdog(self.config.idle_watchdog_hz)
+
+    def _run_guarded(self, start, what: str, duration_s: float, deviation) -> None:
         c, r = self._interfaces()
         cfg = self.config
         try:

@@ -219,3 +219,49 @@ def test_reconnect_after_a_dropped_connection():
     finally:
         be.disconnect()
         emu.stop()
+
+
+def _starve_kicks(be, s: float) -> None:
+    """Hold the command lock for ``s`` seconds: the heartbeat thread cannot kick meanwhile
+    (a process too busy to schedule it, as a forward pass on two cores can be)."""
+    with be._lock:
+        time.sleep(s)
+
+
+def test_idle_relaxes_the_watchdog_between_moves_and_not_during_them():
+    emu, be = _fresh("127.0.0.17")
+    try:
+        with be.idle():
+            assert emu.state()["watchdog_period_s"] == pytest.approx(2.0)
+            _starve_kicks(be, 0.6)  # three strict periods: tolerated while the arm holds still
+            assert emu.state()["program_running"]
+            seen, done = [], threading.Event()
+
+            def watch() -> None:
+                while not done.is_set():
+                    st = emu.state()
+                    if st["moving"]:
+                        seen.append(st["watchdog_period_s"])
+                    time.sleep(0.02)
+
+            t = threading.Thread(target=watch, daemon=True)
+            t.start()
+            q = be.get_state().q_rad.copy()
+            q[0] += 0.2
+            be.move_joints(q, 0.5, 1.0)
+            done.set()
+            t.join(2.0)
+            assert seen and seen == pytest.approx([0.2] * len(seen))  # strict while it moved
+            assert emu.state()["watchdog_period_s"] == pytest.approx(2.0)
+        assert emu.state()["watchdog_period_s"] == pytest.approx(0.2)
+        _starve_kicks(be, 0.6)  # the same gap outside: the controller stops the program
+        assert wait_until(lambda: not emu.state()["program_running"], 1.0)
+        assert any("watchdog" in e for e in emu.state()["events"])
+    finally:
+        be.disconnect()
+        emu.stop()
+
+
+def test_idle_watchdog_must_not_be_stricter_than_the_moving_one():
+    with pytest.raises(ValueError, match="idle_watchdog_hz"):
+        RTDEConfig("127.0.0.17", watchdog_hz=5.0, idle_watchdog_hz=10.0)

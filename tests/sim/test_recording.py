@@ -81,6 +81,35 @@ def test_cameras_centroid_trajectory_and_outcome_match_the_episode(recorded):
     assert outcome["success"] == rec["success"] and outcome["failure"] == rec["failure"]
 
 
+def blueprint_rows(path) -> list[dict]:
+    """The rows of the recording's own layout (its blueprint store), time columns left out."""
+    reader = rr_chunk.RrdReader(path)
+    (store,) = reader.blueprints()
+    rows = []
+    for c in reader.stream(store=store).to_chunks():
+        b = c.to_record_batch()
+        keep = [n for n, f in zip(b.schema.names, b.schema, strict=True)
+                if not str(f.type).startswith(("timestamp", "duration"))]  # fmt: skip
+        cols = b.select(keep).to_pydict()
+        rows += [{k: v[i] for k, v in cols.items()} for i in range(c.num_rows)]
+    return rows
+
+
+def test_the_recording_carries_a_layout_with_a_view_per_camera(recorded):
+    _, _, cap, path = recorded
+    rows = blueprint_rows(path)
+    views = {(r["ViewBlueprint:class_identifier"][0], r["ViewBlueprint:space_origin"][0])
+             for r in rows if r.get("ViewBlueprint:space_origin")}  # fmt: skip
+    for v in cap.views:
+        assert ("2D", f"world/cameras/{v.name}") in views
+    assert ("3D", "world") in views and ("TextDocument", "outcome") in views
+    queries = [r["ViewContents:query"] for r in rows if r.get("ViewContents:query")]
+    hidden = [q for q in queries if "+ $origin/**" in q]  # the 3D view's contents
+    assert len(hidden) == 1
+    for v in cap.views:  # images and depth clouds stay out of the 3D view
+        assert f"- $origin/cameras/{v.name}/depth" in hidden[0]
+
+
 def test_without_the_flag_rerun_is_never_imported():
     code = (
         "import sys\n"

@@ -16,6 +16,7 @@ import numpy as np
 TABLE_POINT_Z_M = 0.004  # scene points below this height [m] are the table top
 OBSTACLE_RADIUS_M = 0.25  # scene points this close (plan view) to the target may block a finger
 RIM_CLASSES = ("bowl", "plate")  # grasped by the rim: pick finds the rim in the points
+ROUND_CLASSES = ("can", "bottle", "ball")  # round in plan view: their centre is a circle's
 
 
 @dataclass(frozen=True)
@@ -83,8 +84,52 @@ def grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
     length, width = (w, h) if w >= h else (h, w)
     if h > w:
         axis = np.array([-axis[1], axis[0]])
-    top = float(np.percentile(pts[:, 2], 99.0))
-    return None, axis, (float(length), float(width), top), np.array([cx, cy], float)
+    circle = round_footprint(xy, length) if class_hint in ROUND_CLASSES else None
+    if circle is not None:  # the wall's arc, wherever the views happened to see it
+        (cx, cy), r = circle
+        length = width = 2.0 * r
+    return None, axis, (float(length), float(width), object_top_m(pts)), np.array([cx, cy], float)
+
+
+def round_footprint(xy: np.ndarray, length_m: float):
+    """((cx, cy), r) [m] of the circle through a round object's plan-view points (N, 2): an
+    algebraic least-squares fit, which finds the axis from an arc. A minimum-area rectangle's
+    centre sits on the seen side of a cylinder seen from one side (up to r / 2 off: 16 mm on a
+    can); the fit does not. None when it is implausible: fewer than 30 points, or a radius
+    outside [0.35, 0.75] x the rectangle's length (a half-seen circle spans 2r by r, a full
+    one 2r by 2r), or points farther from the circle than ROUND_RMS (RMS): not round."""
+    if len(xy) < 30:
+        return None
+    x, y = np.asarray(xy, float).T
+    A = np.column_stack([x, y, np.ones_like(x)])
+    sol, *_ = np.linalg.lstsq(A, x * x + y * y, rcond=None)
+    cx, cy = 0.5 * sol[0], 0.5 * sol[1]
+    r2 = sol[2] + cx * cx + cy * cy
+    if not (np.isfinite(r2) and r2 > 0):
+        return None
+    r = float(np.sqrt(r2))
+    if not 0.35 * length_m <= r <= 0.75 * length_m:
+        return None
+    rms = float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)))
+    if rms > max(ROUND_RMS_M, ROUND_RMS_FRACTION * r):
+        return None  # the points do not lie on a circle
+    return (float(cx), float(cy)), r
+
+
+ROUND_RMS_M, ROUND_RMS_FRACTION = 0.004, 0.15  # a round footprint's points: this close [m, x r]
+
+
+TOP_SUPPORT = 5  # the top is the height this many of the object's points reach
+
+
+def object_top_m(pts: np.ndarray) -> float:
+    """The height [m] of an object's top from its points (N, 3): the TOP_SUPPORT-th highest.
+    A low estimate lowers the grasp until the palm meets the top (a bottle's neck holds few
+    points, and a 99th percentile cut it by 10 mm on a D435); a high one only raises the
+    grasp. A depth camera's flying pixels lie between an edge and what is behind it, below
+    the top, so they do not lift this estimate."""
+    z = np.sort(np.asarray(pts, float)[:, 2])
+    return float(z[max(0, len(z) - TOP_SUPPORT)])
 
 
 STRAY_PERCENTILE = 1.0  # the plan-view spread is read between these percentiles ...

@@ -216,6 +216,7 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
                                           hold_s=cfg.hold_s)  # fmt: skip
         closures = emu.world("closures")
         snap = emu.world("snapshot")
+        contacts = emu.world("contacts")
         events = list(emu.state()["events"][-8:])
     finally:
         for d in devices:
@@ -227,7 +228,8 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
     # the emulated world's own account: simulated seconds (against the wall time, how far the
     # real-time stepping kept up), table contact, the controller's last events
     return {**rec, "sim_time_s": float(snap["time_s"]),
-            "table_contact_steps": int(snap["table_contact_steps"]), "events": events}  # fmt: skip
+            "table_contact_steps": int(snap["table_contact_steps"]), "events": events,
+            "robot_contacts": contacts[-12:]}  # fmt: skip
 
 
 def _record(spec, rig, outcome, objects0, lifted, held, closures, operator, timings) -> dict:

@@ -262,6 +262,10 @@ class World:
         rob = self.robot_geom_mask[pairs]
         return bool(np.any((tab[:, 0] & rob[:, 1]) | (tab[:, 1] & rob[:, 0])))
 
+    def object_geom_ids(self, name: str) -> np.ndarray:
+        """The MuJoCo geom ids of object ``name``."""
+        return np.asarray(self._obj_geom_ids[self._check_name(name)], int)
+
     def gripper_touches(self, name: str) -> bool:
         """True when a gripper geom is in contact with object ``name``."""
         pairs = self._contact_pairs()

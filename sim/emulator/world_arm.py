@@ -90,6 +90,12 @@ class WorldArm(Arm):
         self._table_contact_steps = 0
         self._in_contact = False
         self._fault: str | None = None  # a new table contact, for the controller to stop on
+        # ground truth for diagnosis: each new robot-object contact, "t=... s: <geom> - <object>"
+        self._geom_object = np.full(m.ngeom, -1, int)
+        for k, o in enumerate(world.objects):
+            self._geom_object[world.object_geom_ids(o.name)] = k
+        self._touching: frozenset = frozenset()
+        self.contacts: list[str] = []
         self.closures: list[dict] = []  # ground truth at each closing request
 
     @classmethod
@@ -137,7 +143,33 @@ class WorldArm(Arm):
                                    f"{np.round(p, 4).tolist()} m)")  # fmt: skip
                 self._in_contact = contact
                 self._table_contact_steps += int(contact)
+                self._note_contacts()
             return ArmState(w.arm_q(), w.data.qvel[self._arm_dof].copy())
+
+    def _note_contacts(self) -> None:
+        """Log robot-object contacts that were not there a step ago (lock held; per step)."""
+        d = self.world.data
+        g = np.asarray(d.contact.geom[: d.ncon]).reshape(-1, 2)
+        if len(g) == 0:
+            self._touching = frozenset()
+            return
+        rob, obj = self.world.robot_geom_mask[g], self._geom_object[g]
+        hit = (rob[:, 0] & (obj[:, 1] >= 0)) | (rob[:, 1] & (obj[:, 0] >= 0))
+        if not hit.any() and not self._touching:
+            return
+        now = frozenset((int(a), int(ob)) if ra else (int(b), int(oa))
+                        for (a, b), (ra, _), (oa, ob) in zip(g[hit], rob[hit], obj[hit],
+                                                            strict=True))  # fmt: skip
+        if now - self._touching:
+            import mujoco
+
+            m = self.world.model
+            for gid, k in sorted(now - self._touching):
+                geom = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid) or f"geom {gid}"
+                self.contacts.append(f"t={self.world.time_s:.3f} s: {geom} - "
+                                     f"{self._names[k]}")  # fmt: skip
+            del self.contacts[:-50]
+        self._touching = now
 
     def contact_wrench(self, p_base_tcp: np.ndarray) -> np.ndarray:
         """(6,) wrench [N, N m] the world's contacts apply to the robot and gripper, about the
@@ -243,7 +275,8 @@ class WorldArm(Arm):
     def query(self, what: str, **kw):
         """Ground truth by name: 'snapshot', 'objects', 'closures', 'lifted' (names of lifted
         objects; min_rise_m), 'lift_held' (name, min_rise_m, hold_s: real-time hold check),
-        'T_flange_cam' (name: a mounted camera's mount, (4, 4) nested lists),
+        'T_flange_cam' (name: a mounted camera's mount, (4, 4) nested lists), 'contacts' (each
+        new robot-object contact: time, robot geom, object),
         'render' (cameras (None: the fixed ones), width, height, fovy_deg [deg]: the rig
         cameras' poses rendered as a
         RealSense sees them through the D435 sensor model: dicts of name, rgb, depth_m, K,
@@ -267,6 +300,9 @@ class WorldArm(Arm):
             rise = float(kw.get("min_rise_m", 0.05))
             with self.lock:
                 return [n for n in self._names if w.is_lifted(n, rise)]
+        if what == "contacts":  # new robot-object contacts, oldest first (at most 50)
+            with self.lock:
+                return list(self.contacts)
         if what == "T_flange_cam":  # a mounted camera's mount (the eye-in-hand truth)
             return w.T_flange_cam(kw.get("name", "wrist")).tolist()
         if what == "lift_held":
@@ -274,7 +310,7 @@ class WorldArm(Arm):
                                    float(kw.get("hold_s", 1.0)))  # fmt: skip
         raise ArmError(
             f"unknown world query {what!r}; choose from snapshot, objects, closures, lifted, "
-            "lift_held, render, T_flange_cam"
+            "lift_held, render, T_flange_cam, contacts"
         )
 
     def _render(self, cameras, width: int, height: int, fovy_deg: float) -> list[dict]:

@@ -107,3 +107,44 @@ def test_an_extent_without_an_axis_or_points_is_no_grasp_frame():
                     principal_axis_xy=np.array([1.0, 0.0]))  # fmt: skip
     assert t2.pick_kwargs()["extent_m"] == (0.1, 0.05, 0.05)
     np.testing.assert_array_equal(t2.grasp_point_m, np.zeros(3))
+
+
+def _wall_arc(center_xy, r, arc_rad, n=600, height=0.12, seed=3):
+    """Points on the side of a vertical cylinder that one camera sees: an arc of arc_rad
+    facing -x, 1 mm noise."""
+    rng = np.random.default_rng(seed)
+    t = np.pi + rng.uniform(-0.5, 0.5, n) * arc_rad
+    pts = np.column_stack([center_xy[0] + r * np.cos(t), center_xy[1] + r * np.sin(t),
+                           rng.uniform(0.005, height, n)])  # fmt: skip
+    return pts + rng.normal(0, 0.001, pts.shape)
+
+
+def test_a_can_seen_from_one_side_is_centred_on_its_axis():
+    c, r = np.array([0.7, -0.1]), 0.033
+    pts = _wall_arc(c, r, np.pi)  # the half facing the camera
+    _, _, ext_box, cxy_box = grasp_shape(pts, "box", None)  # a rectangle: on the seen side
+    assert np.linalg.norm(cxy_box - c) > 0.012
+    _, _, ext, cxy = grasp_shape(pts, "can", None)
+    np.testing.assert_allclose(cxy, c, atol=0.003)
+    assert ext[0] == ext[1] == pytest.approx(2 * r, abs=0.004)
+
+
+def test_a_round_class_whose_points_are_not_round_keeps_the_rectangle():
+    pts = _box_points(np.array([0.6, 0.1, 0.03]), np.array([0.12, 0.03, 0.06]), 0.0)
+    (_, _, ext_can, cxy_can), (_, _, ext_box, cxy_box) = (grasp_shape(pts, k, None)
+                                                          for k in ("can", "box"))  # fmt: skip
+    assert ext_can == pytest.approx(ext_box) and cxy_can == pytest.approx(cxy_box)
+    assert ext_can[0] == pytest.approx(0.12, abs=0.002)
+
+
+def test_a_bottle_neck_of_a_few_points_sets_the_top():
+    """Thousands of points on the body, a dozen on the neck: the top is the neck's (a low top
+    puts the palm on it), and one flying pixel above does not raise it."""
+    body = _wall_arc(np.array([0.6, 0.0]), 0.032, np.pi, n=3000, height=0.15)
+    rng = np.random.default_rng(4)
+    neck = np.column_stack([0.6 + rng.normal(0, 0.004, 12), rng.normal(0, 0.004, 12),
+                            np.linspace(0.2, 0.23, 12)])  # fmt: skip
+    fly = np.array([[0.6, 0.0, 0.31]])
+    top = grasp_shape(np.vstack([body, neck, fly]), "bottle", None)[2][2]
+    assert top == pytest.approx(0.23, abs=0.01) and top < 0.25
+    assert float(np.percentile(np.vstack([body, neck])[:, 2], 99.0)) < 0.16  # what it was

@@ -141,3 +141,32 @@ def test_own_loop_stall_is_not_a_watchdog_miss():
         time.sleep(0.002)
     assert not ctrl.program_running
     assert any("watchdog" in e for e in ctrl.events)
+
+
+def test_new_robot_object_contacts_are_logged_once():
+    from manipulation.ik import ik_nearest
+    from manipulation.kinematics import fk
+
+    arm = WorldArm.from_scene(None, None)
+    assert arm.query("contacts") == []
+    obj = arm.query("objects")[0]
+    T_ft = np.eye(4)
+    T_ft[2, 3] = GRIPPER_TCP_OFFSET_M
+    T = fk(DEFAULT_Q_RAD, T_ft)
+    top = obj["aabb_max_world"][2]
+    T[:3, 3] = [obj["center_world"][0], obj["center_world"][1], top + 0.05]
+    q_above = ik_nearest(T, DEFAULT_Q_RAD, T_ft)
+    T[2, 3] = obj["center_world"][2]  # the closed fingers down into the object
+    q_into = ik_nearest(T, q_above, T_ft)
+    assert q_above is not None and q_into is not None
+    arm.command_fingers(0.0, 0.2, 20.0)
+    arm.reset(q_above)
+    _step(arm, q_above, 0.5)
+    assert arm.query("contacts") == []  # closed fingers in the air touch nothing
+    for s in np.linspace(0.0, 1.0, 200):
+        _step(arm, (1 - s) * q_above + s * q_into, 0.01)
+    log = arm.query("contacts")
+    assert log and all(e.endswith(f" - {obj['name']}") for e in log), log
+    n = len(log)
+    _step(arm, q_into, 0.3)  # a contact that persists is not logged again
+    assert len(arm.query("contacts")) == n

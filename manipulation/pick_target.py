@@ -198,6 +198,22 @@ def apply_T(T: np.ndarray, p) -> np.ndarray:
     return p @ T[:3, :3].T + T[:3, 3]
 
 
+COLUMN_FRACTION = 0.35  # the column over a grasp: this x the grasp width around its centre
+COLUMN_REACH_M = 0.08  # ... up to this far above the object's own top [m]
+
+
+def column_top_m(scene_m: np.ndarray, center_xy, radius_m: float, top_m: float) -> float:
+    """The top [m] the palm must clear: the object's own ``top_m``, or higher where the scene
+    points (M, 3) in the column of ``radius_m`` over ``center_xy`` reach higher (the
+    TOP_SUPPORT-th highest, at most COLUMN_REACH_M above): a bottle's neck that the masks
+    missed (26 mm across: a few pixels at the backbone's 128 px) stands there, as does
+    whatever rests on the object. Points farther up are not the object (an arm above it)."""
+    d = np.hypot(scene_m[:, 0] - center_xy[0], scene_m[:, 1] - center_xy[1])
+    z = scene_m[(d <= radius_m) & (scene_m[:, 2] > top_m), 2]
+    z = np.sort(z[z <= top_m + COLUMN_REACH_M])
+    return float(z[-TOP_SUPPORT]) if len(z) >= TOP_SUPPORT else float(top_m)
+
+
 def target_from_points(
     centroid_m: np.ndarray,
     mask_points_m: np.ndarray,
@@ -217,6 +233,8 @@ def target_from_points(
     obstacles = obstacle_points(scene, pts, c, ext)
     load = load_points(scene, c, ext)
     gp, axis, gext, gxy = grasp_shape(pts, class_hint, ext)
+    if gext is not None and gxy is not None:  # whatever rises above the footprint's middle
+        gext = (gext[0], gext[1], column_top_m(scene, gxy, COLUMN_FRACTION * gext[1], gext[2]))
     return PickTarget(
         centroid_m=c,
         centroid_view_m=None if centroid_view_m is None else np.asarray(centroid_view_m, float),

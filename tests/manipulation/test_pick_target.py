@@ -148,3 +148,25 @@ def test_a_bottle_neck_of_a_few_points_sets_the_top():
     top = grasp_shape(np.vstack([body, neck, fly]), "bottle", None)[2][2]
     assert top == pytest.approx(0.23, abs=0.01) and top < 0.25
     assert float(np.percentile(np.vstack([body, neck])[:, 2], 99.0)) < 0.16  # what it was
+
+
+def test_a_neck_the_masks_missed_still_sets_the_palm_height():
+    """The bottle's body under the mask, its neck only among the scene points (too thin for
+    the mask at 128 px): the palm must clear the neck. An arm link 30 cm up is not the
+    bottle, and a neighbour beside it is not in its column."""
+    c = np.array([0.6, 0.0])
+    body = _wall_arc(c, 0.032, np.pi, n=3000, height=0.15)
+    rng = np.random.default_rng(5)
+    neck = np.column_stack([c[0] + rng.normal(0, 0.004, 40), c[1] + rng.normal(0, 0.004, 40),
+                            rng.uniform(0.16, 0.23, 40)])  # fmt: skip
+    arm = np.column_stack([np.full(20, c[0]), np.full(20, c[1]), np.linspace(0.45, 0.5, 20)])
+    tall_neighbour = np.column_stack([np.full(20, c[0] + 0.09), np.full(20, c[1]),
+                                      np.linspace(0.0, 0.3, 20)])  # fmt: skip
+    table = np.column_stack([rng.uniform(0.4, 0.8, 500), rng.uniform(-0.2, 0.2, 500),
+                             np.zeros(500)])  # fmt: skip
+    scene = np.vstack([body, neck, arm, tall_neighbour, table])
+    centroid = np.array([c[0], c[1], 0.08])
+    without = target_from_points(centroid, body, np.vstack([body, table]), class_hint="bottle")
+    t = target_from_points(centroid, body, scene, class_hint="bottle")
+    assert without.extent_m[2] < 0.16
+    assert t.extent_m[2] == pytest.approx(0.23, abs=0.01)

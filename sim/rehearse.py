@@ -51,7 +51,8 @@ class RehearseConfig:
     (the bench's rule); start_timeout_s: the emulator's start-up limit [s]; cameras: "fixed"
     (a RealSense on each of the scene's fixed cameras) or "wrist" (one on the wrist mount,
     moved by ``robot --scan``); scan_views: the wrist scan's viewpoints, planned for the
-    camera's field of view (manipulation.scan_plan; 0: the sim wrist rig's four)."""
+    camera's field of view (manipulation.scan_plan; 0: the sim wrist rig's four); rerun: a
+    Rerun recording of each episode (``robot --rerun``) as robot.rrd in its folder."""
 
     host: str = "127.0.0.70"
     min_rise_m: float = 0.05
@@ -59,6 +60,7 @@ class RehearseConfig:
     start_timeout_s: float = 60.0
     cameras: str = "fixed"
     scan_views: int = 6
+    rerun: bool = False
 
     def __post_init__(self) -> None:
         if self.cameras not in CAMERA_RIGS:
@@ -192,13 +194,15 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
     try:
         objects0 = {o["name"]: np.asarray(o["center_world"]) for o in emu.world("objects")}
         operator = _Operator()
+        rrd = str(folder / "robot.rrd") if cfg.rerun else None
         if cfg.cameras == "fixed":
             devices, files, sources, refresh = _cell(emu, None, folder)
             seams = RobotSeams(build_localizer=lambda _cfg: localizer, connect=connect,
                                confirm=operator.confirm, interactive=lambda: True,
                                before_capture=refresh)  # fmt: skip
             req = RobotRequest(host=cfg.host, command=spec.command, calibration=files,
-                               cameras=sources, out=str(folder), execute=True)  # fmt: skip
+                               cameras=sources, out=str(folder), execute=True,
+                               rerun=rrd)  # fmt: skip
         else:
             devices, files, source, poses, camera = _wrist_cell(emu, folder, cfg.scan_views)
             seams = RobotSeams(build_localizer=lambda _cfg: localizer, connect=connect,
@@ -206,7 +210,7 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
                                make_camera=camera)  # fmt: skip
             req = RobotRequest(host=cfg.host, command=spec.command, calibration=files,
                                scan=poses, scan_camera=source, out=str(folder),
-                               execute=True)  # fmt: skip
+                               execute=True, rerun=rrd)  # fmt: skip
         t_capture = time.perf_counter() - t0
         with contextlib.redirect_stdout(log):
             outcome = run_robot(req, seams)
@@ -229,7 +233,8 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
     # real-time stepping kept up), table contact, the controller's last events
     return {**rec, "sim_time_s": float(snap["time_s"]),
             "table_contact_steps": int(snap["table_contact_steps"]), "events": events,
-            "robot_contacts": contacts[-12:]}  # fmt: skip
+            "robot_contacts": contacts[-12:],
+            **({"rerun": str(folder / "robot.rrd")} if cfg.rerun else {})}  # fmt: skip
 
 
 def _record(spec, rig, outcome, objects0, lifted, held, closures, operator, timings) -> dict:

@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="wrist: N viewpoints planned for the camera's field of view "
         "(manipulation.scan_plan); 0: the sim wrist rig's four (default 6)",
     )
+    parser.add_argument("--rerun", action="store_true",
+                        help="a Rerun recording of every episode: DIR/<id>/robot.rrd "
+                        "(the optional rerun-sdk)")  # fmt: skip
     add_perception_options(parser)
 
 
@@ -55,8 +58,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {e}")
         return 2
     try:
-        cfg = RehearseConfig(host=args.host, cameras=args.cameras, scan_views=args.scan_views)
-    except ValueError as e:
+        cfg = RehearseConfig(host=args.host, cameras=args.cameras, scan_views=args.scan_views,
+                             rerun=args.rerun)  # fmt: skip
+        if args.rerun:
+            from manipulation.recording import require_rerun
+
+            require_rerun()
+    except (ValueError, RuntimeError) as e:  # RecordingUnavailable is a RuntimeError
         print(f"error: {e}")
         return 2
     s = run_rehearsal(specs, Path(args.out), localizer, cfg)

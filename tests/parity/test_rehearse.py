@@ -23,7 +23,7 @@ def test_a_rehearsed_pick_lifts_the_mug_and_a_refusal_moves_nothing(tmp_path):
         EpisodeSpec(id="mug", command="pick up the red mug", expect="mug_0"),
         EpisodeSpec(id="absent", command="pick up the purple banana", expect=None),
     )
-    cfg = RehearseConfig(host="127.0.7.31")
+    cfg = RehearseConfig(host="127.0.7.31", rerun=True)
     loc = Localizer.from_config()
     lines: list[str] = []
     s = run_rehearsal(specs, tmp_path, loc, cfg, say=lines.append)
@@ -36,6 +36,15 @@ def test_a_rehearsed_pick_lifts_the_mug_and_a_refusal_moves_nothing(tmp_path):
     assert "capture: 4 views" in log and "views 640x480 -> 128x96 px" in log
     assert "REHEARSAL: confirmed automatically" in log and "pick: success" in log
     assert (tmp_path / "mug" / "plan.png").exists()
+    # --rerun: the robot route's recording, with the arm's RTDE state stream while it moved
+    rr_chunk = pytest.importorskip("rerun.chunk")
+    rows: dict[str, int] = {}
+    for c in rr_chunk.RrdReader(mug["rerun"]).stream().to_chunks():
+        rows[c.entity_path] = rows.get(c.entity_path, 0) + c.num_rows
+    for e in ("/world/cameras/front/image", "/world/perception/target/centroid",
+              "/world/plan/grasp", "/outcome"):  # fmt: skip
+        assert e in rows, e
+    assert rows["/world/robot/tcp"] > 50  # polled at 20 Hz over the pick's moves
     assert absent["success"] and absent["lifted"] == [] and absent["confirmed"] == []
     assert not absent["target_found"] and absent["exit_code"] == 1
     assert s["episodes"] == 2 and s["success_rate"] == 1.0 and s["grounding_accuracy"] == 1.0

@@ -91,6 +91,9 @@ def grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
     return None, axis, (float(length), float(width), object_top_m(pts)), np.array([cx, cy], float)
 
 
+ROUND_RMS_M, ROUND_RMS_FRACTION = 0.004, 0.15  # a round footprint's points: this close [m, x r]
+
+
 def round_footprint(xy: np.ndarray, length_m: float):
     """((cx, cy), r) [m] of the circle through a round object's plan-view points (N, 2): an
     algebraic least-squares fit, which finds the axis from an arc. A minimum-area rectangle's
@@ -114,9 +117,6 @@ def round_footprint(xy: np.ndarray, length_m: float):
     if rms > max(ROUND_RMS_M, ROUND_RMS_FRACTION * r):
         return None  # the points do not lie on a circle
     return (float(cx), float(cy)), r
-
-
-ROUND_RMS_M, ROUND_RMS_FRACTION = 0.004, 0.15  # a round footprint's points: this close [m, x r]
 
 
 TOP_SUPPORT = 5  # the top is the height this many of the object's points reach

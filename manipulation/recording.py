@@ -46,7 +46,7 @@ CANDIDATE_COLOURS = np.array(
 CHOSEN_COLOUR = (255, 40, 40)
 
 
-def TARGET_CLASSES(rr):  # noqa: N802 (a constant, built once the SDK is imported)
+def _target_classes(rr):
     """A target mask's classes: 0 see-through, 1 the chosen object's colour, half opaque."""
     return rr.AnnotationContext([(0, "background", (0, 0, 0, 0)),
                                  (1, "target", (*CHOSEN_COLOUR, 140))])  # fmt: skip
@@ -105,7 +105,7 @@ class Recorder:
                              static=True)  # fmt: skip
             if target_masks is not None and k < len(target_masks):
                 m = np.asarray(target_masks[k], np.uint8)
-                self.rec.log(f"{base}/masks/target", TARGET_CLASSES(rr), rr.SegmentationImage(m),
+                self.rec.log(f"{base}/masks/target", _target_classes(rr), rr.SegmentationImage(m),
                              static=True)  # fmt: skip
         self.rec.send_blueprint(layout([v.name for v in capture.views]))
 

@@ -234,7 +234,7 @@ def rehearse_episode(spec: EpisodeSpec, out: Path, localizer, cfg: RehearseConfi
     return {**rec, "sim_time_s": float(snap["time_s"]),
             "table_contact_steps": int(snap["table_contact_steps"]), "events": events,
             "robot_contacts": contacts[-12:],
-            **({"rerun": str(folder / "robot.rrd")} if cfg.rerun else {})}  # fmt: skip
+            **({"rerun": rrd} if rrd else {})}  # fmt: skip
 
 
 def _record(spec, rig, outcome, objects0, lifted, held, closures, operator, timings) -> dict:

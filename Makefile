@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test lint venv sysdeps clean train ablations eval
+.PHONY: demo test lint venv sysdeps clean train finetune-data finetune ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -54,6 +54,25 @@ train: $(STAMP)
 	$(BIN)/triangulang datagen --scenes 2400 --views 8 --seed 0 --out data/train --workers 2
 	$(BIN)/triangulang datagen --scenes 300 --views 8 --seed 1000000 --out data/val --workers 2
 	$(BIN)/triangulang train --config perception/training/configs/sim.yaml --resume
+
+# The shipped backbone trained further (after `make train`): wrist viewpoints and shifted worlds
+# (seeds 30M-32M and 1.1M, apart from every benchmark's). The shifted axes: not `shapes` (its
+# novel classes stay held out), not `camera` (other image sizes) nor `calibration` (wrong
+# poses, true images). Both recipes measured below the shipped backbone (the training README).
+FT_SHIFT := clutter appearance lighting noise
+finetune-data: $(STAMP)
+	$(BIN)/triangulang datagen --scenes 1200 --views 8 --seed 30000000 --viewpoints wrist \
+	  --out data/wrist --workers 2
+	$(BIN)/triangulang datagen --scenes 1200 --views 8 --seed 31000000 \
+	  --shift $(FT_SHIFT) --out data/shift --workers 2
+	$(BIN)/triangulang datagen --scenes 1200 --views 8 --seed 32000000 --viewpoints wrist \
+	  --shift $(FT_SHIFT) --out data/shift_wrist --workers 2
+	$(BIN)/triangulang datagen --scenes 200 --views 8 --seed 1100000 --viewpoints wrist \
+	  --shift $(FT_SHIFT) --out data/val_shift_wrist --workers 2
+
+finetune: finetune-data
+	for r in finetune_shift finetune_wrist; do $(BIN)/triangulang train --resume --no-progress \
+	  --config perception/training/configs/$$r.yaml --stage finetune --stage calibrate; done
 
 # Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
 # `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).

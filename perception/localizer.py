@@ -19,6 +19,7 @@ from perception.backbones import build_backbone
 from perception.backbones.base import ImageFeatures
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
+from perception.competition import class_maps, compete
 from perception.decision import decide, locate_result
 from perception.geometry import build_provider
 from perception.geometry.base import SceneGeometry
@@ -71,7 +72,10 @@ class LocalizerConfig:
     augmentation did). Off by default: geometric selection applies the qualifier over the
     decoder's candidates, and a decoder that already narrowed them to its own pick of the
     qualified object leaves that second pass one candidate (measured worse on training
-    scenes, perception/training/README.md)."""
+    scenes, perception/training/README.md); class_competition: without a decoder, drop a
+    candidate another trained class word explains better than its own by more than
+    class_margin (perception/competition.py; off: at margin 0 it measured 2.5 points worse on
+    the wrist rig, absent targets better, true cans dropped, perception/training/README.md)."""
 
     backbone: str = "sim"
     backbone_weights: str | None = None
@@ -86,6 +90,8 @@ class LocalizerConfig:
     lexicon: str = "auto"
     instances: InstanceConfig = field(default_factory=InstanceConfig)
     decoder_qualifier: bool = False
+    class_competition: bool = False
+    class_margin: float = 0.0
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     seed: int = 0
 
@@ -113,6 +119,7 @@ class _CaptureState:
     pixel_points: torch.Tensor | None = None  # (N, H, W, 3) [m], full resolution
     pixel_valid: torch.Tensor | None = None  # (N, H, W) bool
     timings_s: dict = field(default_factory=dict)
+    class_maps: dict | None = None  # trained class word -> (N, H, W) its probability
 
 
 class Localizer:
@@ -380,9 +387,26 @@ class Localizer:
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
             for p in phrases
         ]
-        if len(props) == 1:
-            return props[0]
-        return merge_proposals(props, list(self.words.classes))  # a generic head's classes
+        if len(props) > 1:
+            return merge_proposals(props, list(self.words.classes))  # a generic head's classes
+        prop = props[0]
+        if (
+            self.config.class_competition
+            and self.decoder is None
+            and not self.words.open
+            and phrase.head in self.words.classes
+        ):
+            t0 = time.perf_counter()
+            if state.class_maps is None:
+                state.class_maps = class_maps(
+                    self.backbone, state.image_feats, self.words.classes, state.geometry.hw
+                )
+            consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
+            prop = compete(prop, state.class_maps, phrase.head,
+                           self.config.instances.mask_threshold, self.config.class_margin,
+                           consensus)  # fmt: skip
+            timings["competition"] = timings.get("competition", 0.0) + time.perf_counter() - t0
+        return prop
 
     def locate(
         self, capture: Capture, query: str | CommandParse, keep_proposals: bool = False

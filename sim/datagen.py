@@ -4,6 +4,9 @@ Scene i (0-based) is built from the scene file with seed ``S + i`` (sampled obje
 ``scenes/tabletop_random.yaml``) and rendered from V views: the rig's fixed cameras first (at most
 V of them, in rig order), then ``V - n_fixed`` random viewpoints 0.55-0.95 m from a random table
 point in the pickable area, 25-80 deg elevation, any azimuth, fovy 45-65 deg, looking at it.
+``--viewpoints wrist`` draws every view the way a wrist camera sees the table instead (no rig
+camera; 0.28-0.70 m, 35-85 deg elevation, fovy 40-75 deg: the wrist scan's 0.55 m and the
+look-again's 0.36 m, a D435's 42 deg and the sim wrist camera's 75 deg).
 Everything about scene i depends only on ``S + i``: reruns are bit-identical. ``--shift AXIS``
 draws the scenes from a shifted world (sim/shift.py, with seed ``S + i``); with the ``noise`` or
 ``calibration`` axes the stored images, depth and camera parameters are what the modelled sensor
@@ -33,6 +36,7 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,13 +49,31 @@ MAX_VIEW_TRIES = 10
 MAX_ROBOT_FRACTION = 0.25
 
 
-def _scene_views(world, rng: np.random.Generator, n_views: int):
-    """Rendered views of one scene: fixed rig cameras, then random viewpoints."""
+class Viewpoints(NamedTuple):
+    """How a scene's views are drawn: rig (the scene's fixed cameras first), then random
+    viewpoints dist_m [m] from a table point, elev_deg above the table, fovy_deg [deg]."""
+
+    rig: bool
+    dist_m: tuple[float, float]
+    elev_deg: tuple[float, float]
+    fovy_deg: tuple[float, float]
+
+
+VIEWPOINTS = {
+    "default": Viewpoints(True, (0.55, 0.95), (25.0, 80.0), (45.0, 65.0)),
+    "wrist": Viewpoints(False, (0.28, 0.70), (35.0, 85.0), (40.0, 75.0)),
+}
+
+
+def _scene_views(
+    world, rng: np.random.Generator, n_views: int, vp: Viewpoints = VIEWPOINTS["default"]
+):
+    """Rendered views of one scene: fixed rig cameras (when vp.rig), then random viewpoints."""
     from sim.cameras import look_at_rotation, random_view_pose
     from sim.scene import PICK_X_M, PICK_Y_M
 
     w, h = world.config.render.width, world.config.render.height
-    fixed = world.fixed_camera_names[:n_views]
+    fixed = world.fixed_camera_names[:n_views] if vp.rig else []
     views = list(world.render(fixed, w, h))
     for k in range(n_views - len(fixed)):
         for _try in range(MAX_VIEW_TRIES):
@@ -59,11 +81,13 @@ def _scene_views(world, rng: np.random.Generator, n_views: int):
                 rng,
                 (PICK_X_M[0] + 0.05, PICK_Y_M[0] + 0.1),
                 (PICK_X_M[1] - 0.05, PICK_Y_M[1] - 0.1),
+                dist_m=vp.dist_m,
+                elev_deg=vp.elev_deg,
             )
             T = np.eye(4)
             T[:3, :3] = look_at_rotation(p, target)
             T[:3, 3] = p
-            v = world.render_pose(f"rand{k}", T, float(rng.uniform(45.0, 65.0)), w, h)
+            v = world.render_pose(f"rand{k}", T, float(rng.uniform(*vp.fovy_deg)), w, h)
             # a viewpoint inside or right behind the arm sees mostly robot: draw another
             robot_px = world.robot_geom_mask[np.clip(v.geom_id, 0, None)] & (v.geom_id >= 0)
             if robot_px.mean() < MAX_ROBOT_FRACTION:
@@ -78,7 +102,8 @@ def class_order(vocab) -> list[str]:
     return [*vocab.of_kind("base"), *vocab.of_kind("novel", "distractor")]
 
 
-def render_scene(scene_path: str | None, seed: int, n_views: int, shift=()) -> dict:
+def render_scene(scene_path: str | None, seed: int, n_views: int, shift=(),
+                 viewpoints: str = "default") -> dict:  # fmt: skip
     """One scene's arrays (no leading scene axis)."""
     from sim.objects import load_vocabulary
     from sim.scene_yaml import load_scene
@@ -92,7 +117,8 @@ def render_scene(scene_path: str | None, seed: int, n_views: int, shift=()) -> d
         cfg = load_scene(scene_path)
         scene = shift_scene(cfg.with_objects(shift_objects(cfg, shift, seed, vocab)), shift, seed)
     with World(scene, seed=seed) as world:
-        rendered = _scene_views(world, np.random.default_rng([seed, 0x5EED]), n_views)
+        rng = np.random.default_rng([seed, 0x5EED])
+        rendered = _scene_views(world, rng, n_views, VIEWPOINTS[viewpoints])
         views = [world.sensed(v) for v in rendered]  # exact unless the scene has a sensor
         states = world.object_states()
         if len(states) > MAX_OBJECTS:
@@ -137,7 +163,7 @@ def shard_path(out: Path, k: int) -> Path:
 
 
 def write_shard(out: Path, k: int, scene_path: str | None, seeds: list[int], n_views: int,
-                progress=None, shift=()) -> Path:  # fmt: skip
+                progress=None, shift=(), viewpoints: str = "default") -> Path:  # fmt: skip
     """Render the scenes of shard k and write it atomically (tmp file + rename)."""
     import mujoco
 
@@ -146,7 +172,7 @@ def write_shard(out: Path, k: int, scene_path: str | None, seeds: list[int], n_v
     per, kept, skipped = [], [], []
     for s in seeds:
         try:
-            per.append(render_scene(scene_path, s, n_views, shift))
+            per.append(render_scene(scene_path, s, n_views, shift, viewpoints))
             kept.append(s)
         except mujoco.FatalError as e:
             # a rare sampled layout overflows MuJoCo's constraint arena: record it, go on
@@ -181,8 +207,8 @@ def write_shard(out: Path, k: int, scene_path: str | None, seeds: list[int], n_v
 
 def _worker(job) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    out, k, scene_path, seeds, n_views, shift = job
-    write_shard(Path(out), k, scene_path, seeds, n_views, shift=shift)
+    out, k, scene_path, seeds, n_views, shift, viewpoints = job
+    write_shard(Path(out), k, scene_path, seeds, n_views, shift=shift, viewpoints=viewpoints)
     return len(seeds)
 
 
@@ -198,6 +224,7 @@ def generate(
     use_ray: bool = False,
     ray_address: str | None = None,
     shift: tuple[str, ...] = (),
+    viewpoints: str = "default",
 ) -> list[Path]:
     """Write (or complete) a dataset; returns the shard paths. See the module docstring."""
     from tqdm import tqdm
@@ -206,6 +233,8 @@ def generate(
 
     if n_scenes < 1 or n_views < 1 or shard_size < 1 or workers < 1:
         raise ValueError("--scenes, --views, --shard-size and --workers must be >= 1")
+    if viewpoints not in VIEWPOINTS:
+        raise ValueError(f"--viewpoints {viewpoints!r}: one of {', '.join(VIEWPOINTS)}")
     scene_path = str(Path(scene).resolve()) if scene else str(_default_scene())
     load_scene(scene_path)  # fail early on a bad scene file
     out = Path(out)
@@ -221,10 +250,12 @@ def generate(
     }
     if shift:  # absent for in-distribution data, so earlier manifests still resume
         params["shift"] = list(shift)
+    if viewpoints != "default":  # likewise
+        params["viewpoints"] = viewpoints
     man = out / "manifest.json"
     if man.exists():
         old = json.loads(man.read_text())
-        keys = [*params, *(["shift"] if "shift" not in params else [])]
+        keys = [*params, *(k for k in ("shift", "viewpoints") if k not in params)]
         diff = {k: (old.get(k), params.get(k)) for k in keys if old.get(k) != params.get(k)}
         if diff:
             raise ValueError(
@@ -237,14 +268,14 @@ def generate(
     for k in range(n_shards):
         if not shard_path(out, k).exists():
             seeds = [seed + i for i in range(k * shard_size, min(n_scenes, (k + 1) * shard_size))]
-            jobs.append((str(out), k, scene_path, seeds, n_views, tuple(shift)))
+            jobs.append((str(out), k, scene_path, seeds, n_views, tuple(shift), viewpoints))
     todo = sum(len(j[3]) for j in jobs)
     bar = tqdm(total=n_scenes, initial=n_scenes - todo, unit="scene", disable=not show_progress)
     try:
         if workers == 1 and not use_ray:
             for job in jobs:
                 write_shard(Path(job[0]), job[1], job[2], job[3], job[4], progress=bar.update,
-                            shift=job[5])  # fmt: skip
+                            shift=job[5], viewpoints=job[6])  # fmt: skip
         else:  # a shard per task: a process pool, or Ray tasks (sim.executors)
             for _, n in map_unordered(
                 _worker, jobs, workers, ray_address=ray_address, use_ray=use_ray

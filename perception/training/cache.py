@@ -32,8 +32,9 @@ from perception.training.queries import SceneObjects
 MAX_OBJECTS = 20
 
 
-def load_backbone_net(path: str | Path):
-    """SimBackboneNet from a ``save_checkpoint`` file, eval mode, frozen, channels_last."""
+def load_backbone_net(path: str | Path, train_mode: bool = False):
+    """SimBackboneNet from a ``save_checkpoint`` file, channels_last; eval mode and frozen, or
+    (train_mode) trainable for further training."""
 
     blob = torch.load(Path(path), map_location="cpu", weights_only=True)
     cfg = SimBackboneConfig(
@@ -41,7 +42,10 @@ def load_backbone_net(path: str | Path):
     )
     net = SimBackboneNet(cfg)
     net.load_state_dict(blob["state_dict"])
-    net.eval().requires_grad_(False)
+    if train_mode:
+        net.train().requires_grad_(True)
+    else:
+        net.eval().requires_grad_(False)
     return net.to(memory_format=torch.channels_last)
 
 

@@ -55,40 +55,51 @@ def calibrate_backbone_presence(
     seeds=(0, 1, 2),
     progress: bool = False,
     view_sets=None,
+    moving_root=None,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
     {"wrist": the chosen rule's threshold fitted on the free views alone} with its held-out
-    balanced accuracy ("rig_heldout_balanced_acc")."""
+    balanced accuracy ("rig_heldout_balanced_acc"). moving_root: a datagen folder of wrist
+    viewpoints (``--viewpoints wrist``, training seeds) whose views 0-3 and 4-7 are the moving
+    camera's captures instead of data_root's free views."""
     from tqdm import tqdm
 
     vocab = load_vocabulary()
-    store = ShardStore(data_root)
     loc = Localizer(backbone, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
     vals: dict[str, list[float]] = {r: [] for r in LOCALIZER_RULES}
     y: list[bool] = []
-    moving: list[bool] = []  # the sample comes from the free (moving-camera) views
-    scenes = islice(store.iter_scenes(), n_scenes)
-    for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):
-        sets = view_sets or (RIG_VIEWS, FREE_VIEWS)
-        for views, seed in ((vs, s) for vs in sets if max(vs) < scene.rgb.shape[0] for s in seeds):
-            capture = scene_capture(scene, views)
-            objs = scene.objects_in(views)
-            for ki, kind in enumerate(KINDS):
-                rng = np.random.default_rng([seed, scene.seed, ki, 99, views[0]])
-                q = sample_query(objs, vocab, "train", rng, kind=kind)
-                if q is None:
-                    continue
-                p = parse_query(q.text)
-                phrases = [(p.target_phrase, q.present)]
-                if p.relation is not None:
-                    phrases.append((p.reference_phrase, True))
-                for phrase, present in phrases:
-                    v = localizer_presence_values(loc, capture, phrase)
-                    for r in LOCALIZER_RULES:
-                        vals[r].append(v[r])
-                    y.append(bool(present))
-                    moving.append(tuple(views) == FREE_VIEWS)
+    moving: list[bool] = []  # the sample comes from a moving camera's views
+    if view_sets is not None:  # explicit view sets: the free ones count as moving
+        sources = [(data_root, tuple((vs, tuple(vs) == FREE_VIEWS) for vs in view_sets))]
+    elif moving_root is not None:
+        sources = [(data_root, ((RIG_VIEWS, False),)),
+                   (moving_root, ((RIG_VIEWS, True), (FREE_VIEWS, True)))]  # fmt: skip
+    else:
+        sources = [(data_root, ((RIG_VIEWS, False), (FREE_VIEWS, True)))]
+    for root, sets in sources:
+        scenes = islice(ShardStore(root).iter_scenes(), n_scenes)
+        for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):
+            for (views, is_moving), seed in (
+                (vs, s) for vs in sets if max(vs[0]) < scene.rgb.shape[0] for s in seeds
+            ):
+                capture = scene_capture(scene, views)
+                objs = scene.objects_in(views)
+                for ki, kind in enumerate(KINDS):
+                    rng = np.random.default_rng([seed, scene.seed, ki, 99, views[0]])
+                    q = sample_query(objs, vocab, "train", rng, kind=kind)
+                    if q is None:
+                        continue
+                    p = parse_query(q.text)
+                    phrases = [(p.target_phrase, q.present)]
+                    if p.relation is not None:
+                        phrases.append((p.reference_phrase, True))
+                    for phrase, present in phrases:
+                        v = localizer_presence_values(loc, capture, phrase)
+                        for r in LOCALIZER_RULES:
+                            vals[r].append(v[r])
+                        y.append(bool(present))
+                        moving.append(is_moving)
     ya = np.array(y)
     # a seeded random half (phrases come in a fixed kind order, so parity would not mix them)
     half = np.random.default_rng(0).permutation(len(ya)) < len(ya) // 2

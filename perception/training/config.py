@@ -5,6 +5,10 @@ ship (folder the final checkpoints are copied to, or null), base (a run folder w
 pretrain/ and cache/ the decoder stage uses: ablations share one backbone), and the stages:
 - pretrain: backbone widths, batch_size (views), phrases_per_image, aux_weight (dense class /
   colour loss; 0 = no aux head), max_scenes, crop, val_every, train (a TrainConfig mapping);
+- finetune (optional): the pretrained backbone trained on more worlds: data (datagen folders,
+  max_scenes of each), val_data (folders reported beside val_data), zoom_max / p_zoom (views
+  seen up to that many times closer), sensor (colour-sensor jitter), batch_size,
+  phrases_per_image, aux_weight, crop, val_every, train; without it the backbone is pretrain's;
 - cache: max_scenes (train scenes whose frozen-backbone features are cached), val_scenes;
 - decoder: config (registry name), overrides, n_views, batch_size, frame_aug (probability of
   expressing positions in the first view's camera frame, as pose-free geometry does),
@@ -57,6 +61,28 @@ class PretrainStage:
 
 
 @dataclass(frozen=True)
+class FinetuneStage:
+    data: tuple[Path, ...] = ()
+    max_scenes: int | None = None
+    val_data: tuple[Path, ...] = ()
+    zoom_max: float = 1.0
+    p_zoom: float = 0.5
+    sensor: bool = False
+    batch_size: int = 16
+    phrases_per_image: int = 4
+    aux_weight: float = 0.5
+    crop: int | None = None
+    val_every: int = 500
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=3e-4, weight_decay=1e-4))
+
+    def __post_init__(self) -> None:
+        if not self.data:
+            raise ValueError("finetune.data: at least one datagen folder")
+        if self.zoom_max < 1.0 or not 0.0 <= self.p_zoom <= 1.0:
+            raise ValueError("finetune: zoom_max >= 1 and p_zoom in [0, 1]")
+
+
+@dataclass(frozen=True)
 class CacheStage:
     max_scenes: int = 800
     val_scenes: int = 300
@@ -92,6 +118,7 @@ class RecipeConfig:
     ship: Path | None = None
     base: Path | None = None
     pretrain: PretrainStage = field(default_factory=PretrainStage)
+    finetune: FinetuneStage | None = None
     cache: CacheStage = field(default_factory=CacheStage)
     decoder: DecoderStage = field(default_factory=DecoderStage)
 
@@ -106,6 +133,7 @@ _TOP = {
     "ship",
     "base",
     "pretrain",
+    "finetune",
     "cache",
     "decoder",
 }
@@ -129,6 +157,15 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
     )
     if "widths" in pre:
         pre["widths"] = tuple(pre["widths"])
+    fine = None
+    if raw.get("finetune"):
+        ft = dict(raw["finetune"])
+        ft_train = _train_cfg(
+            {"lr": 3e-4, "weight_decay": 1e-4, **(ft.pop("train", {}) or {})}, seed, threads
+        )
+        for k in ("data", "val_data"):
+            ft[k] = tuple(Path(p) for p in ft.get(k) or ())
+        fine = FinetuneStage(train=ft_train, **ft)
     dec = dict(raw.get("decoder") or {})
     dec_train = _train_cfg(dec.pop("train", {}), seed + 1, threads)
     return RecipeConfig(
@@ -141,6 +178,25 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
         ship=Path(raw["ship"]) if raw.get("ship") else None,
         base=Path(raw["base"]) if raw.get("base") else None,
         pretrain=PretrainStage(train=pre_train, **pre),
+        finetune=fine,
         cache=CacheStage(**(raw.get("cache") or {})),
         decoder=DecoderStage(train=dec_train, **dec),
     )
+
+
+def backbone_dir(cfg: RecipeConfig) -> Path:
+    """The folder of the run's final backbone (``sim_backbone.pt``, ``metrics.json``): its own
+    finetune/ when the recipe has that stage; for a run on another's backbone (``base``), the
+    base run's finetune/ when it holds a backbone, else its pretrain/; else its own pretrain/."""
+    if cfg.finetune is not None:
+        return cfg.out / "finetune"
+    if cfg.base is None:
+        return cfg.out / "pretrain"
+    ft = cfg.base / "finetune"
+    return ft if (ft / "sim_backbone.pt").exists() else cfg.base / "pretrain"
+
+
+def cache_dir(cfg: RecipeConfig) -> Path:
+    """The feature cache of the run's backbone: a base run's (shared by ablations) unless this
+    run finetunes a backbone of its own."""
+    return (cfg.base if cfg.base is not None and cfg.finetune is None else cfg.out) / "cache"

@@ -19,6 +19,7 @@ import torch
 
 from perception.modeling.build import build_decoder
 from perception.training.cache import FeatureCache, load_backbone_net
+from perception.training.config import backbone_dir, cache_dir
 from perception.training.decoder_inputs import (
     build_inputs,
     uses_pixel_pos,
@@ -105,10 +106,10 @@ def train_decoder(cfg, resume: bool, progress: bool) -> Path:
     out = cfg.out / "decoder"
     vocab = load_vocabulary()
     text = TextCache.load_or_build(base / "text_cache.pt", vocab)
-    bb_path = base / "pretrain" / "sim_backbone.pt"
+    bb_path = backbone_dir(cfg) / "sim_backbone.pt"
     net = load_backbone_net(bb_path)
-    cache = FeatureCache(base / "cache" / "train")
-    val = FeatureCache(base / "cache" / "val")
+    cache = FeatureCache(cache_dir(cfg) / "train")
+    val = FeatureCache(cache_dir(cfg) / "val")
     torch.manual_seed(st.train.seed)
     decoder = build_decoder(st.config, **st.overrides)
     task = DecoderTask(

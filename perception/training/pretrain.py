@@ -7,6 +7,7 @@ image), BCE on the presence logit.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from perception.training.augment import sensor_jitter, zoom
 from perception.training.data import MIN_VISIBLE_PX, ShardStore, instance_pixel_counts
 from perception.training.queries import SceneObjects, sample_query
 from perception.training.vocab import Vocabulary
@@ -45,6 +47,20 @@ class ViewStore:
                 break
         return cls(np.stack(rgb), np.stack(mask), objs, counts)
 
+    @classmethod
+    def load_many(cls, roots, max_scenes: int | None = None) -> ViewStore:
+        """Several datasets (same views and image size) as one store; max_scenes per dataset."""
+        parts = [cls.load(r, max_scenes) for r in roots]
+        if len({p.rgb.shape[1:] for p in parts}) != 1:
+            shapes = {str(r): p.rgb.shape[1:] for r, p in zip(roots, parts, strict=True)}
+            raise ValueError(f"datasets differ in views or image size: {shapes}")
+        return cls(
+            np.concatenate([p.rgb for p in parts]),
+            np.concatenate([p.mask for p in parts]),
+            [o for p in parts for o in p.objects],
+            [c for p in parts for c in p.counts],
+        )
+
     def view_objects(self, s: int, v: int) -> SceneObjects:
         o = self.objects[s]
         return SceneObjects(
@@ -56,8 +72,13 @@ def view_sample(
     store: ViewStore, s: int, v: int, vocab: Vocabulary, split: str, rng, p_absent: float = 0.15
 ):
     """(text, target (H, W) float32, present) or None."""
+    o = store.view_objects(s, v)
+    # objects no trained word names (a shifted world's distractors) are never a target
+    known = np.array([c in vocab.classes for c in o.cls], bool)
+    if not known.all():
+        o = dataclasses.replace(o, visible=o.visible & known)
     q = sample_query(
-        store.view_objects(s, v),
+        o,
         vocab,
         split,
         rng,
@@ -89,7 +110,12 @@ class PretrainTask:
         crop: int | None = None,
         phrases_per_image: int = 1,
         aux_weight: float = 0.5,
+        zoom_max: float = 1.0,
+        p_zoom: float = 0.5,
+        sensor: bool = False,
     ):
+        """zoom_max: views are seen up to that many times closer (``augment.zoom``) with
+        probability p_zoom; sensor: ``augment.sensor_jitter`` on every batch."""
         if phrases_per_image < 1:
             raise ValueError(f"phrases_per_image must be >= 1, got {phrases_per_image}")
         self.model = net
@@ -98,6 +124,7 @@ class PretrainTask:
         self.batch_size, self.seed, self.augment = batch_size, seed, augment
         self.presence_weight = presence_weight
         self.k, self.aux_weight = int(phrases_per_image), float(aux_weight)
+        self.zoom_max, self.p_zoom, self.sensor = float(zoom_max), float(p_zoom), bool(sensor)
 
     def _phrases(self, s: int, v: int, rng):
         out = []
@@ -122,6 +149,10 @@ class PretrainTask:
             tg = np.stack([q[1] for q in qs])  # (k, H, W)
             if self.augment and rng.random() < 0.5:  # phrases have no spatial words: flip is safe
                 img, lab, tg = img[:, ::-1], lab[:, ::-1], tg[:, :, ::-1]
+            if self.augment and self.zoom_max > 1.0 and rng.random() < self.p_zoom:
+                z = float(np.exp(rng.uniform(0.0, np.log(self.zoom_max))))
+                img, lab, tg = zoom(np.ascontiguousarray(img), np.ascontiguousarray(lab),
+                                    np.ascontiguousarray(tg), z, rng)  # fmt: skip
             if self.crop:
                 img, lab, tg = _crop(img, lab, tg, self.crop, rng)
             imgs.append(np.ascontiguousarray(img))
@@ -134,6 +165,8 @@ class PretrainTask:
             g = torch.from_numpy(rng.uniform(0.85, 1.15, (len(imgs), 1, 1, 1))).float()
             b = torch.from_numpy(rng.uniform(-0.05, 0.05, (len(imgs), 1, 1, 1))).float()
             x = (x * g + b).clamp_(0, 1)
+            if self.sensor:
+                x = sensor_jitter(x, rng)
         return {
             "images": x,
             "text": self.text.encode(texts).pooled,
@@ -146,8 +179,9 @@ class PretrainTask:
         """Instance ids (H, W) (0 background, k + 1 object k) -> (2, H, W) int64 class + 1 and
         colour + 1 (0 background)."""
         o = self.store.objects[s]
-        cls = np.array([0] + [self.vocab.classes.index(c) + 1 for c in o.cls], np.int64)
-        col = np.array([0] + [self.vocab.colors.index(c) + 1 for c in o.color], np.int64)
+        # a class (or colour) outside the vocabulary, a distractor's, is background here
+        cls = np.array([0] + [_index(self.vocab.classes, c) for c in o.cls], np.int64)
+        col = np.array([0] + [_index(self.vocab.colors, c) for c in o.color], np.int64)
         ids = inst.astype(np.int64)
         ids = np.where(ids < len(cls), ids, 0)  # ids beyond the objects (none expected): background
         return np.stack([cls[ids], col[ids]])
@@ -166,6 +200,11 @@ class PretrainTask:
             parts["aux"] = aux.item()
             total = total + self.aux_weight * aux
         return total, parts
+
+
+def _index(words, w: str) -> int:
+    """1 + the index of w in words, 0 when it is not there."""
+    return words.index(w) + 1 if w in words else 0
 
 
 def aux_loss(aux_logits: torch.Tensor, labels: torch.Tensor, vocab: Vocabulary) -> torch.Tensor:

@@ -3,6 +3,8 @@
 Stages (all by default, in order; each resumes from its own folder under ``out``):
   text      MiniLM features of every phrase (out/text_cache.pt)
   pretrain  the sim backbone alone, single-view text-conditioned segmentation (out/pretrain/)
+  finetune  (when the recipe has it) that backbone on more worlds: shifted scenes, wrist
+            viewpoints, closer views and sensor jitter (out/finetune/); later stages use it
   cache     frozen-backbone image features of train / val views (out/cache/)
   decoder   the GASA decoder on multi-view samples over the cache (out/decoder/)
   calibrate presence rule + threshold chosen on TRAINING samples, stored in the decoder file;
@@ -18,7 +20,9 @@ import json
 import shutil
 from pathlib import Path
 
-STAGES = ("text", "pretrain", "cache", "decoder", "calibrate", "ship")
+from perception.training.config import backbone_dir, cache_dir
+
+STAGES = ("text", "pretrain", "finetune", "cache", "decoder", "calibrate", "ship")
 BACKBONE_FILE = "sim_backbone.pt"
 DECODER_FILE = "gasa_decoder.pt"
 
@@ -33,7 +37,7 @@ def run_text(cfg):
     from perception.training.textcache import TextCache
     from perception.training.vocab import load_vocabulary
 
-    return TextCache.load_or_build(cfg.out / "text_cache.pt", load_vocabulary())
+    return TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", load_vocabulary())
 
 
 def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
@@ -94,11 +98,64 @@ def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
     return out / BACKBONE_FILE
 
 
+def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
+    """The pretrained backbone (its weights, aux head included) trained further on
+    ``finetune.data``; None when the recipe has no finetune stage."""
+    import dataclasses
+
+    import torch
+
+    from perception.backbones.sim_backbone import save_checkpoint
+    from perception.training.cache import load_backbone_net
+    from perception.training.loop import train
+    from perception.training.pretrain import PretrainTask, ViewStore, evaluate_backbone
+    from perception.training.vocab import load_vocabulary
+
+    st = cfg.finetune
+    if st is None:
+        return None
+    out = cfg.out / "finetune"
+    vocab = load_vocabulary()
+    text = run_text(cfg)
+    torch.manual_seed(st.train.seed)
+    net = load_backbone_net((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, train_mode=True)
+    store = ViewStore.load_many(st.data, st.max_scenes)
+    vals = {"val": ViewStore.load(cfg.val_data, 100)}
+    vals.update({f"val_{Path(p).name}": ViewStore.load(p, 100) for p in st.val_data})
+    task = PretrainTask(
+        net, store, text, vocab, st.batch_size, st.train.seed, crop=st.crop,
+        phrases_per_image=st.phrases_per_image, aux_weight=st.aux_weight,
+        zoom_max=st.zoom_max, p_zoom=st.p_zoom, sensor=st.sensor,
+    )  # fmt: skip
+
+    def validate(m, n=192):  # keys "miou", "shift_wrist_miou", ... (one set per folder)
+        res = {}
+        for name, v in vals.items():
+            got = evaluate_backbone(m, v, text, vocab, "val", n=n)
+            res.update({(k if name == "val" else f"{name[4:]}_{k}"): x for k, x in got.items()})
+        return res
+
+    train(task, st.train, out, resume=resume, show_progress=progress, validate=validate,
+          val_every=st.val_every)  # fmt: skip
+    if _rank0():
+        net.eval()
+        metrics = {
+            "train_scenes": int(store.rgb.shape[0]),
+            "train_views": int(store.rgb.shape[0] * store.rgb.shape[1]),
+            "data": [str(p) for p in st.data],
+            **validate(net, 512),
+            "train_config": dataclasses.asdict(st.train),
+        }
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        save_checkpoint(net, out / BACKBONE_FILE)
+    return out / BACKBONE_FILE
+
+
 def run_cache(cfg, progress: bool) -> Path:
     from perception.training.cache import build_cache
 
     out = cfg.out / "cache"
-    bb = cfg.out / "pretrain" / BACKBONE_FILE
+    bb = backbone_dir(cfg) / BACKBONE_FILE
     if _rank0():
         build_cache(bb, cfg.train_data, out / "train", cfg.cache.max_scenes, progress)
         build_cache(bb, cfg.val_data, out / "val", cfg.cache.val_scenes, progress)
@@ -126,11 +183,15 @@ def run_calibrate(cfg) -> dict:
         return {}
     base = cfg.base or cfg.out
     path = cfg.out / "decoder" / DECODER_FILE
+    owns_backbone = cfg.base is None or cfg.finetune is not None
+    if not path.exists() and cfg.finetune is not None:
+        # a finetune recipe without the decoder stages: the decoder-free Localizer only
+        return run_calibrate_backbone(cfg)
     vocab = load_vocabulary()
     text = TextCache.load_or_build(base / "text_cache.pt", vocab)
-    net = load_backbone_net(base / "pretrain" / BACKBONE_FILE)
+    net = load_backbone_net(backbone_dir(cfg) / BACKBONE_FILE)
     cal = calibrate_presence(
-        load_decoder(str(path)), net, FeatureCache(base / "cache" / "train"), text, vocab
+        load_decoder(str(path)), net, FeatureCache(cache_dir(cfg) / "train"), text, vocab
     )
     blob = torch.load(path, map_location="cpu", weights_only=True)
     blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])
@@ -140,7 +201,7 @@ def run_calibrate(cfg) -> dict:
     metrics["presence_calibration"] = cal
     m.write_text(json.dumps(metrics, indent=1))
     print(f"presence calibration: {cal}")
-    if cfg.base is None:  # this run owns its backbone: calibrate the decoder-free Localizer
+    if owns_backbone:  # calibrate the decoder-free Localizer too
         run_calibrate_backbone(cfg)
     return cal
 
@@ -153,14 +214,26 @@ def run_calibrate_backbone(cfg) -> dict:
     from perception.backbones.sim_backbone import SimBackbone
     from perception.training.calibrate_localizer import calibrate_backbone_presence
 
-    backbone = SimBackbone(checkpoint=cfg.out / "pretrain" / BACKBONE_FILE)
-    cal = calibrate_backbone_presence(backbone, cfg.train_data)
-    m = cfg.out / "pretrain" / "metrics.json"
+    backbone = SimBackbone(checkpoint=backbone_dir(cfg) / BACKBONE_FILE)
+    cal = calibrate_backbone_presence(backbone, cfg.train_data, moving_root=_wrist_data(cfg))
+    m = backbone_dir(cfg) / "metrics.json"
     metrics = json.loads(m.read_text()) if m.exists() else {}
     metrics["presence_calibration"] = cal
     m.write_text(json.dumps(metrics, indent=1))
     print(f"backbone presence calibration: {cal}")
     return cal
+
+
+def _wrist_data(cfg) -> Path | None:
+    """The finetune stage's in-distribution wrist-viewpoint folder (``datagen --viewpoints
+    wrist``, no shift), where a moving camera's presence threshold is fitted; else None."""
+    for root in cfg.finetune.data if cfg.finetune is not None else ():
+        man = Path(root) / "manifest.json"
+        if man.exists():
+            m = json.loads(man.read_text())
+            if m.get("viewpoints") == "wrist" and not m.get("shift"):
+                return Path(root)
+    return None
 
 
 def _backbone_presence(metrics_path: Path) -> dict:
@@ -196,8 +269,8 @@ def run_ship(cfg) -> None:
     if cfg.ship is None or not _rank0():
         return
     cfg.ship.mkdir(parents=True, exist_ok=True)
-    bb = torch.load((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, weights_only=True)
-    bb.update(_backbone_presence((cfg.base or cfg.out) / "pretrain" / "metrics.json"))
+    bb = torch.load(backbone_dir(cfg) / BACKBONE_FILE, weights_only=True)
+    bb.update(_backbone_presence(backbone_dir(cfg) / "metrics.json"))
     bb["vocabulary"] = load_vocabulary().trained_words()  # the pretrain stage's vocabulary
     torch.save(bb, cfg.ship / BACKBONE_FILE)
     # the canonical phrases' MiniLM features: a fresh Localizer then never loads MiniLM
@@ -209,8 +282,10 @@ def run_ship(cfg) -> None:
     }
     blob["stored_dtype"] = "float16"
     torch.save(blob, cfg.ship / DECODER_FILE)
-    for name in ("pretrain", "decoder"):
-        m = cfg.out / name / "metrics.json"
+    for name in ("pretrain", "finetune", "decoder"):
+        m = (cfg.base or cfg.out) / name / "metrics.json"
+        if name == "decoder":
+            m = cfg.out / name / "metrics.json"
         if m.exists():
             shutil.copy2(m, cfg.ship / f"{name}_metrics.json")
     print(f"shipped checkpoints to {cfg.ship}")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim.datagen import generate
+from sim.datagen import VIEWPOINTS, generate
 from sim.executors import ExecutorError, add_ray_argument
 from sim.shift import CHOICES, ShiftError, parse_axes
 
@@ -22,6 +22,9 @@ def add_arguments(parser) -> None:
     add_ray_argument(parser, "shards")
     parser.add_argument("--shift", nargs="+", default=["none"], choices=CHOICES, metavar="AXIS",
                         help=f"draw from a shifted world: {', '.join(CHOICES)}")  # fmt: skip
+    parser.add_argument("--viewpoints", default="default", choices=sorted(VIEWPOINTS),
+                        help="default: the rig's cameras, then random views 0.55-0.95 m away; "
+                        "wrist: every view as a wrist camera takes it, 0.28-0.70 m")  # fmt: skip
 
 
 def run(args) -> int:
@@ -30,6 +33,7 @@ def run(args) -> int:
         paths = generate(
             args.out, args.scenes, args.views, args.seed, args.scene, args.shard_size,
             args.workers, use_ray=args.ray is not None, ray_address=args.ray, shift=shift,
+            viewpoints=args.viewpoints,
         )  # fmt: skip
     except (ExecutorError, ShiftError) as e:
         print(f"error: {e}")

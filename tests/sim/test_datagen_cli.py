@@ -107,3 +107,22 @@ def test_shifted_shards_record_the_shift_and_keep_truth_exact(tmp_path):
     assert classes[:8] == sorted(["mug", "bowl", "cube", "ball", "bottle", "can", "plate", "box"])
     with pytest.raises(ValueError, match="other parameters"):
         _gen(tmp_path / "b", n_scenes=1, n_views=4, shard_size=1)  # the shift is a parameter
+
+
+def test_wrist_viewpoints_are_close_views_without_the_rig(tmp_path):
+    paths = _gen(tmp_path / "w", n_scenes=1, n_views=4, shard_size=1, viewpoints="wrist")
+    z = np.load(paths[0])
+    assert [str(n) for n in z["view_names"]] == ["rand0", "rand1", "rand2", "rand3"]
+    assert json.loads((tmp_path / "w" / "manifest.json").read_text())["viewpoints"] == "wrist"
+    lo, hi = datagen.VIEWPOINTS["wrist"].dist_m
+    for T in z["T_world_cam"][0]:
+        # the optical axis meets the table at the look-at point, lo-hi metres away
+        p, axis = T[:3, 3], T[:3, 2]
+        dist = -p[2] / axis[2] * np.linalg.norm(axis)
+        assert lo - 1e-6 <= dist <= hi + 1e-6
+    fovy = np.degrees(2 * np.arctan(z["K"][0, :, 1, 2] / z["K"][0, :, 1, 1]))
+    assert np.all((fovy > 39.0) & (fovy < 76.0))
+    with pytest.raises(ValueError, match="other parameters"):
+        _gen(tmp_path / "w", n_scenes=1, n_views=4, shard_size=1)  # viewpoints are a parameter
+    with pytest.raises(ValueError, match="viewpoints"):
+        _gen(tmp_path / "x", n_scenes=1, n_views=4, viewpoints="drone")

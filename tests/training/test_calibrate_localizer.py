@@ -90,3 +90,37 @@ def test_free_views_get_their_own_threshold_for_a_moving_camera(
     wrist = res["rig_thresholds"]["wrist"]
     assert 0.1 < wrist <= 0.55 and res["rig_heldout_balanced_acc"]["wrist"] == 1.0
     assert 0.2 < res["threshold"] <= 0.55  # one threshold for both sets must pass 0.55
+
+
+def test_a_wrist_viewpoint_folder_calibrates_the_moving_camera(
+    small_backbone, monkeypatch, synth_data, synth_data_8views
+):
+    """With moving_root, every 4-view capture of that folder is a moving camera's and the rig
+    folder gives its rig views only."""
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS
+
+    named, from_wrist = {}, set()
+    for k in range(len(ShardStore(synth_data))):
+        for scene in ShardStore(synth_data).scenes(k):
+            named.update(_named_phrases(scene, RIG_VIEWS))
+    for scene in ShardStore(synth_data_8views).scenes(0):
+        for views in (RIG_VIEWS, cl.FREE_VIEWS):
+            named.update(_named_phrases(scene, views))
+            from_wrist.add(scene.rgb[views[0]].tobytes())
+    kinds = []
+
+    def values(loc, capture, phrase):
+        key = capture.views[0].rgb.tobytes()
+        moving, present = key in from_wrist, phrase in named[key]
+        kinds.append(moving)
+        v = (0.5 if present else 0.1) if moving else (0.9 if present else 0.2)
+        return {"mask_max": 0.5, cl.INSTANCE_CONSENSUS: v}
+
+    monkeypatch.setattr(cl, "localizer_presence_values", values)
+    res = cl.calibrate_backbone_presence(
+        small_backbone(), synth_data, n_scenes=6, seeds=(0,), moving_root=synth_data_8views
+    )
+    assert any(kinds) and not all(kinds)
+    assert 0.1 < res["rig_thresholds"]["wrist"] <= 0.5
+    assert res["rig_heldout_balanced_acc"]["wrist"] == 1.0

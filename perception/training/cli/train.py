@@ -9,6 +9,7 @@ from perception.training.stages import (
     run_cache,
     run_calibrate,
     run_decoder,
+    run_finetune,
     run_pretrain,
     run_ship,
     run_text,
@@ -52,7 +53,11 @@ def run(args) -> int:
 
     from perception.training.config import load_config
 
-    cfg = load_config(args.config, out=args.out, base=args.base)
+    try:
+        cfg = load_config(args.config, out=args.out, base=args.base)
+    except (OSError, ValueError, TypeError, yaml.YAMLError) as e:  # a bad recipe: one line
+        print(f"error: {e}")
+        return 2
     if args.decoder_set:
         over = dict(cfg.decoder.overrides)
         for kv in args.decoder_set:
@@ -80,6 +85,8 @@ def run(args) -> int:
             run_text(cfg)
         elif s == "pretrain":
             run_pretrain(cfg, args.resume, progress)
+        elif s == "finetune":
+            run_finetune(cfg, args.resume, progress)
         elif s == "cache":
             run_cache(cfg, progress)
         elif s == "decoder":

@@ -1,0 +1,94 @@
+"""Class competition: a candidate another class word explains better is dropped; the
+Localizer asks every class word once per capture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.competition import class_margin, instance_class_scores, keep_by_class
+from perception.result import Instance
+
+
+def _inst(members, score=0.9):
+    c = np.zeros(3)
+    return Instance(c, c, np.ones(3), score, tuple(members), 10, (c, c), (score, score))
+
+
+def _scene():
+    """Two views of 8 x 8 pixels, two proposals: proposal 0 at the left, 1 at the right."""
+    probs = np.zeros((2, 2, 8, 8), np.float32)
+    probs[:, 0, :, :4] = 0.9
+    probs[:, 1, :, 4:] = 0.9
+    box = np.zeros((2, 8, 8), np.float32)
+    plate = np.zeros((2, 8, 8), np.float32)
+    box[:, :, :4], plate[:, :, :4] = 0.8, 0.3  # the left object reads as a box
+    box[:, :, 4:], plate[:, :, 4:] = 0.6, 0.7  # the right one more as a plate
+    plate[1, :, 4:] = 0.9  # above all in view 1
+    return probs, {"box": box, "plate": plate}
+
+
+def test_scores_average_the_member_masks_over_views():
+    probs, maps = _scene()
+    right = _inst([(0, 1), (1, 1)])
+    s = instance_class_scores(right, probs, maps, 0.5)
+    assert s["box"] == pytest.approx(0.6) and s["plate"] == pytest.approx(0.8)
+    assert class_margin(s, "box") == pytest.approx(-0.2)
+    assert class_margin({"box": 0.4}, "box") == float("inf")
+    # a member with no pixel over the threshold is skipped; none at all: zeros
+    probs[1, 1] = 0.1
+    assert instance_class_scores(right, probs, maps, 0.5)["plate"] == pytest.approx(0.7)
+    probs[0, 1] = 0.1
+    assert instance_class_scores(right, probs, maps, 0.5) == {"box": 0.0, "plate": 0.0}
+
+
+def test_keep_by_class_drops_what_another_class_explains_better():
+    probs, maps = _scene()
+    left, right = _inst([(0, 0), (1, 0)]), _inst([(0, 1), (1, 1)], 0.8)
+    assert keep_by_class([left, right], probs, maps, "box", 0.5) == [left]
+    assert keep_by_class([left, right], probs, maps, "plate", 0.5) == [right]
+    # a margin lets a close runner-up stand
+    assert keep_by_class([left, right], probs, maps, "box", 0.5, margin=0.25) == [left, right]
+    with pytest.raises(ValueError, match="no class map"):
+        keep_by_class([left], probs, maps, "mug", 0.5)
+
+
+def test_the_localizer_asks_each_class_word_once_per_capture(monkeypatch):
+    from perception.localizer import Localizer, LocalizerConfig
+
+    loc = Localizer.from_config(LocalizerConfig(class_competition=True))
+    asked: list[str] = []
+    encode = loc.backbone.encode_text
+
+    def spy(text):
+        asked.append(text)
+        return encode(text)
+
+    monkeypatch.setattr(loc.backbone, "encode_text", spy)
+    from sim.world import World
+
+    with World(seed=0) as world:
+        cap = world.capture()
+    for q in ("the mug", "the red mug", "the bowl"):
+        loc.locate(cap, q)
+    # each class word once for the maps; "mug" and "bowl" once more as the queries themselves
+    counts = {c: asked.count(c) for c in loc.words.classes}
+    assert counts == {c: 2 if c in ("mug", "bowl") else 1 for c in loc.words.classes}
+    off = Localizer.from_config(LocalizerConfig())  # off by default
+    monkeypatch.setattr(off.backbone, "encode_text", spy)
+    asked.clear()
+    off.locate(cap, "the mug")
+    assert asked == ["mug"]
+
+
+def test_compete_reads_presence_from_the_instances_it_keeps():
+    from perception.competition import compete
+    from perception.proposals import Proposal
+
+    probs, maps = _scene()
+    right, left = _inst([(0, 1), (1, 1)], 0.95), _inst([(0, 0), (1, 0)], 0.7)
+    prop = Proposal([right, left], 0.95, probs, probs)
+    out = compete(prop, maps, "box", 0.5, 0.0, consensus_presence=True)
+    assert out.instances == [left] and out.presence == pytest.approx(0.7)
+    assert compete(prop, maps, "box", 0.5, 0.0, consensus_presence=False).presence == 0.95
+    assert compete(prop, maps, "box", 0.5, 1.0, True) is prop  # nothing dropped: unchanged

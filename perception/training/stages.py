@@ -282,10 +282,10 @@ def run_ship(cfg) -> None:
     }
     blob["stored_dtype"] = "float16"
     torch.save(blob, cfg.ship / DECODER_FILE)
-    for name in ("pretrain", "finetune", "decoder"):
-        m = (cfg.base or cfg.out) / name / "metrics.json"
-        if name == "decoder":
-            m = cfg.out / name / "metrics.json"
+    # pretrain/ may be a base run's; finetune/ and decoder/ are always this run's own
+    runs = ((cfg.base or cfg.out) / "pretrain", cfg.out / "finetune", cfg.out / "decoder")
+    for d in runs:
+        m, name = d / "metrics.json", d.name
         if m.exists():
             shutil.copy2(m, cfg.ship / f"{name}_metrics.json")
     print(f"shipped checkpoints to {cfg.ship}")

@@ -1,0 +1,57 @@
+"""A trained backbone as a checkpoint folder for ``bench --checkpoints DIR``, beside the shipped
+one, without shipping it.
+
+Writes DIR/sim_backbone.pt (the run's backbone with its calibrated presence rule from the same
+folder's metrics.json, and the trained words) and copies the shipped text table (the same
+phrases and MiniLM, so the same features). ``--thresholds-from CKPT`` takes the presence rule
+and thresholds of another checkpoint instead (e.g. the shipped ones).
+
+    python benchmarks/stage_backbone.py runs/finetune_shift/finetune runs/finetune_shift/stage
+    python benchmarks/stage_backbone.py runs/finetune_shift/finetune DIR \\
+        --thresholds-from perception/checkpoints/sim_backbone.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import torch
+
+from perception.backbones.sim_backbone import TEXT_TABLE
+from perception.localizer import DEFAULT_BACKBONE_CKPT
+from perception.training.stages import BACKBONE_FILE, _backbone_presence
+from perception.training.vocab import load_vocabulary
+
+PRESENCE_KEYS = ("presence_rule", "presence_threshold", "presence_thresholds")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run_dir", help="a run's finetune/ or pretrain/ folder")
+    ap.add_argument("out", help="checkpoint folder to write")
+    ap.add_argument(
+        "--thresholds-from", default=None, help="a checkpoint whose presence keys to use"
+    )
+    args = ap.parse_args()
+    src = Path(args.run_dir)
+    if not (src / BACKBONE_FILE).is_file():
+        raise SystemExit(f"error: no {BACKBONE_FILE} in {src}")
+    blob = torch.load(src / BACKBONE_FILE, map_location="cpu", weights_only=True)
+    if args.thresholds_from:
+        other = torch.load(args.thresholds_from, map_location="cpu", weights_only=True)
+        blob.update({k: other[k] for k in PRESENCE_KEYS if k in other})
+    else:
+        blob.update(_backbone_presence(src / "metrics.json"))
+    blob["vocabulary"] = load_vocabulary().trained_words()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.save(blob, out / BACKBONE_FILE)
+    shutil.copy2(DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE), out / TEXT_TABLE)
+    print(f"staged {out}: " + ", ".join(f"{k}={blob.get(k)}" for k in PRESENCE_KEYS))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

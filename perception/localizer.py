@@ -41,7 +41,7 @@ from perception.proposals import Proposal, merge_proposals, split_components, sp
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
-from perception.weights import backbone_kwargs, geometry_kwargs
+from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
 
 if TYPE_CHECKING:
     import torch
@@ -168,13 +168,19 @@ class Localizer:
         geo_kwargs = geometry_kwargs(
             config.geometry, config.geometry_weights, config.geometry_preset
         )
-        backbone = build_backbone(config.backbone, **bb_kwargs)
         decoder = None
         if config.decoder == "gasa":
             ckpt = config.decoder_checkpoint
             if ckpt is None and DEFAULT_DECODER_CKPT.exists():
                 ckpt = str(DEFAULT_DECODER_CKPT)
             decoder = load_decoder(ckpt, config.decoder_config, config.seed)
+            trained_on = decoder.backbone_name
+            if trained_on is not None and trained_on != config.backbone:
+                raise WeightsError(
+                    f"decoder {ckpt} was trained on {trained_on} features, the backbone is "
+                    f"{config.backbone}: pass --backbone {trained_on} or a decoder trained on it"
+                )
+        backbone = build_backbone(config.backbone, **bb_kwargs)
         return cls(backbone, decoder, build_provider(config.geometry, **geo_kwargs), config)
 
     def fit_capture(self, capture: Capture) -> Capture:

@@ -136,6 +136,9 @@ class SemanticBackbone(ABC):
     # How "present" is read from this backbone alone, calibrated on training scenes and
     # shipped in its checkpoint (None: uncalibrated, the presence head's max over views).
     presence: PresenceCalibration | None = None
+    # ImageFeatures tensors that depend on the image size alone (position encodings): a
+    # feature cache (perception/training/backbone_cache.py) stores them once, not per scene
+    shared_feature_keys: tuple[str, ...] = ()
 
     def __init__(self) -> None:
         self._cache: OrderedDict[str, ImageFeatures] = OrderedDict()

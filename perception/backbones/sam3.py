@@ -145,6 +145,7 @@ class Sam3Backbone(SemanticBackbone):
 
     name = "sam3"
     d_model = 256
+    shared_feature_keys = ("pos0", "pos1", "pos2", "pos3")  # sine encodings of the FPN grids
 
     def __init__(
         self,

@@ -68,7 +68,7 @@ def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0
 
     if checkpoint is None:
         torch.manual_seed(seed)
-        return build_decoder(config_name).eval()
+        return build_decoder(config_name).eval()  # backbone_name None: random, for any backbone
     blob = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
     if not isinstance(blob, dict) or "config" not in blob or "state_dict" not in blob:
         raise ValueError(f"{checkpoint}: not a decoder checkpoint (needs 'config', 'state_dict')")
@@ -77,4 +77,6 @@ def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0
                          for k, v in blob["state_dict"].items()})  # fmt: skip
     # calibrated on training scenes by `train --stage calibrate` (None when it was not)
     dec.presence = PresenceCalibration.from_checkpoint(blob)
+    # whose features it was trained on (checkpoints before the key: the sim backbone's)
+    dec.backbone_name = str(blob.get("backbone_name", "sim"))
     return dec.eval()

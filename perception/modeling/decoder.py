@@ -95,6 +95,7 @@ class GASADecoder(nn.Module):
     presence: how "present" is read from its outputs, from its checkpoint (``load_decoder``)."""
 
     presence: PresenceCalibration | None = None
+    backbone_name: str | None = None  # the backbone whose features it was trained on
 
     def __init__(self, cfg: DecoderConfig):
         super().__init__()

@@ -137,7 +137,9 @@ def build_cache(
 
 
 class FeatureCache:
-    """Read side of a cache folder (memory-mapped)."""
+    """Read side of a cache folder (memory-mapped): the sim backbone's (``build_cache``) or
+    another backbone's (``backbone_cache.build_backbone_cache``: no f8 / d2; label2, pix_pos
+    and pix_valid at that backbone's pixel-embedding cells)."""
 
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -156,7 +158,12 @@ class FeatureCache:
             "pix_pos",
             "pix_valid",
         )
-        self.a = {k: np.load(self.root / f"{k}.npy", mmap_mode="r") for k in names}
+        # f8 / d2 (the sim backbone's image features) are absent from a backbone cache
+        self.a = {
+            k: np.load(self.root / f"{k}.npy", mmap_mode="r")
+            for k in names
+            if k not in ("f8", "d2") or (self.root / f"{k}.npy").exists()
+        }
         self.objects_raw = json.loads((self.root / "objects.json").read_text())
         self.n_scenes = int(self.meta["scenes"])
         self.n_views = int(self.meta["views"])

@@ -53,10 +53,11 @@ def best_rule(res: dict) -> dict:
 
 
 @torch.no_grad()
-def calibrate_presence(
-    decoder, net, cache, text_cache, vocab, n: int = 256, seed: int = 99, views_used=(0, 1, 2, 3)
-):
-    """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)}}."""
+def calibrate_presence(decoder, feats, vocab, n: int = 256, seed: int = 99,
+                       views_used=(0, 1, 2, 3)):  # fmt: skip
+    """feats: a features.FeatureSource over the TRAINING cache -> {"rule", "threshold",
+    "heldout_balanced_acc", "rules": {rule: (thr, acc)}}."""
+    cache = feats.cache
     rng = np.random.default_rng(seed)
     items = []
     while len(items) < n:
@@ -69,10 +70,10 @@ def calibrate_presence(
     decoder.eval()
     vals = {r: [] for r in RULES}
     y = []
-    pp = uses_pixel_pos(decoder, net)
+    pp = uses_pixel_pos(decoder, feats.d_pix)
     for i in range(0, n, 8):
         chunk = items[i : i + 8]
-        batch = build_inputs(net, cache, text_cache, chunk, [False] * len(chunk), pp)
+        batch = build_inputs(feats, chunk, [False] * len(chunk), pp)
         out = decoder(**batch.kw)
         for b in range(len(chunk)):
             y.append(int(batch.primary[b]) >= 0)

@@ -12,7 +12,10 @@ pretrain/ and cache/ the decoder stage uses: ablations share one backbone), and 
 - cache: max_scenes (train scenes whose frozen-backbone features are cached), val_scenes;
 - decoder: config (registry name), overrides, n_views, batch_size, frame_aug (probability of
   expressing positions in the first view's camera frame, as pose-free geometry does),
-  train (TrainConfig), val_every.
+  train (TrainConfig), val_every;
+- backbone (optional): {name, weights}: the frozen backbone whose features the decoder trains
+  on (default: the sim backbone the recipe itself trains); another registered backbone (sam3)
+  is used as it is: no text / pretrain / finetune stage, its own feature cache.
 """
 
 from __future__ import annotations
@@ -108,6 +111,25 @@ class DecoderStage:
 
 
 @dataclass(frozen=True)
+class BackboneChoice:
+    """name: a registered backbone; weights: its local weights (sam3 needs them; the sim
+    backbone's are the run's own pretrain / finetune checkpoint)."""
+
+    name: str = "sim"
+    weights: str | None = None
+
+    def __post_init__(self) -> None:
+        from perception.backbones import BACKBONES
+
+        if self.name not in BACKBONES:
+            raise ValueError(f"backbone {self.name!r}; registered: {sorted(BACKBONES)}")
+        if self.name == "sim" and self.weights is not None:
+            raise ValueError("backbone sim: the run trains its own; drop backbone.weights")
+        if self.name != "sim" and self.weights is None:
+            raise ValueError(f"backbone {self.name} needs weights (a local checkpoint folder)")
+
+
+@dataclass(frozen=True)
 class RecipeConfig:
     name: str
     out: Path
@@ -121,6 +143,11 @@ class RecipeConfig:
     finetune: FinetuneStage | None = None
     cache: CacheStage = field(default_factory=CacheStage)
     decoder: DecoderStage = field(default_factory=DecoderStage)
+    backbone: BackboneChoice = field(default_factory=BackboneChoice)
+
+    def __post_init__(self) -> None:
+        if self.backbone.name != "sim" and self.finetune is not None:
+            raise ValueError(f"finetune trains the sim backbone; {self.backbone.name} is frozen")
 
 
 _TOP = {
@@ -136,6 +163,7 @@ _TOP = {
     "finetune",
     "cache",
     "decoder",
+    "backbone",
 }
 
 
@@ -181,6 +209,7 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
         finetune=fine,
         cache=CacheStage(**(raw.get("cache") or {})),
         decoder=DecoderStage(train=dec_train, **dec),
+        backbone=BackboneChoice(**(raw.get("backbone") or {})),
     )
 
 

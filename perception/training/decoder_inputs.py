@@ -1,6 +1,6 @@
 """The decoder's inputs on the training side: a batch of cached multi-view samples and their
-GT-aware queries, conditioned through the frozen backbone (no grad), as the decoder and the
-quick evaluation and the presence calibration take them."""
+GT-aware queries, conditioned through the frozen backbone of a ``features.FeatureSource`` (no
+grad), as the decoder, the quick evaluation and the presence calibration take them."""
 
 from __future__ import annotations
 
@@ -10,30 +10,24 @@ import numpy as np
 import torch
 
 from perception.modeling.pixel_inputs import pixel_input_mode, pixel_inputs
-from perception.training.cache import FeatureCache
+from perception.training.features import FeatureSource
 from perception.training.matching import to_frame
 
 
-@torch.no_grad()
-def condition_views(net, cache: FeatureCache, s: int, views, pooled: torch.Tensor):
-    """Frozen FiLM conditioning of cached views: memory (N, L, D), pixel_embed (N, Dp, h, w),
-    backbone mask logits (N, h, w), presence logits (N,)."""
-    f8 = torch.from_numpy(np.ascontiguousarray(cache.a["f8"][s][list(views)])).float()
-    d2 = torch.from_numpy(np.ascontiguousarray(cache.a["d2"][s][list(views)])).float()
-    o = net.condition({"f8": f8, "d2": d2}, pooled.reshape(1, -1))
-    return o.memory, o.pixel_embed, o.mask_logits, o.presence_logit
+def uses_pixel_pos(decoder, d_pix: int) -> int:
+    """Which pixel inputs the decoder was built for (modeling.pixel_inputs), from its pix_dim
+    and the backbone's pixel-embedding channels d_pix."""
+    return pixel_input_mode(decoder.cfg.pix_dim, d_pix)
 
 
-@torch.no_grad()
-def text_tokens(net, text_cache, phrases: list[str]):
-    """(B, T, D) projected text tokens and (B, T) padding mask."""
-    tok, pad = text_cache.tokens(phrases)
-    return net.text_proj(tok), pad
-
-
-def uses_pixel_pos(decoder, net) -> int:
-    """Which pixel inputs the decoder was built for (modeling.pixel_inputs), from its pix_dim."""
-    return pixel_input_mode(decoder.cfg.pix_dim, net.cfg.d_pix)
+def _pad_text(tokens: list[torch.Tensor], pads: list[torch.Tensor]):
+    """B (T_b, D) text tokens and (T_b,) padding masks -> (B, T, D), (B, T) padded at the end."""
+    T = max(t.shape[0] for t in tokens)
+    text = torch.zeros(len(tokens), T, tokens[0].shape[1])
+    pad = torch.ones(len(tokens), T, dtype=torch.bool)
+    for b, (t, p) in enumerate(zip(tokens, pads, strict=True)):
+        text[b, : t.shape[0]], pad[b, : t.shape[0]] = t, p
+    return text, pad
 
 
 class DecoderBatch(NamedTuple):
@@ -48,15 +42,17 @@ class DecoderBatch(NamedTuple):
     backbone: list
 
 
-def build_inputs(
-    net, cache: FeatureCache, text_cache, items, frame_aug_flags, pixel_pos=0
-) -> DecoderBatch:
-    """items: (scene, views, QuerySpec) triples -> decoder kwargs + GT lists."""
-    mems, pixs, poss, vals, masks, cents, bbs = [], [], [], [], [], [], []
+@torch.no_grad()
+def build_inputs(feats: FeatureSource, items, frame_aug_flags, pixel_pos=0) -> DecoderBatch:
+    """items: (scene, views, QuerySpec) triples -> decoder kwargs + GT lists, each phrase
+    conditioned through ``feats``' frozen backbone."""
+    cache = feats.cache
+    mems, pixs, poss, vals, masks, cents, bbs, toks, pads = [], [], [], [], [], [], [], [], []
     for (s, views, q), cam in zip(items, frame_aug_flags, strict=True):
-        mem, pix, mlog, pres = condition_views(
-            net, cache, s, views, text_cache.pooled([q.target_phrase])
-        )
+        c = feats.condition(s, views, q.target_phrase)
+        mem, pix, mlog, pres = c.memory, c.pixel_embed, c.mask_logits, c.presence_logit
+        toks.append(c.text_tokens)
+        pads.append(c.text_padding_mask)
         pos = np.asarray(cache.a["pos"][s][list(views)], np.float64)
         centers = np.asarray(
             [cache.objects_raw[s]["center_m"][k] for k in q.positives], np.float64
@@ -84,7 +80,7 @@ def build_inputs(
         vals.append(torch.from_numpy(np.asarray(cache.a["pos_valid"][s][list(views)])))
         masks.append(torch.from_numpy(m.astype(np.float32)))
         cents.append(torch.from_numpy(centers).float())
-    text, pad = text_tokens(net, text_cache, [it[2].target_phrase for it in items])
+    text, pad = _pad_text(toks, pads)
     kw = {
         "memory": torch.stack(mems),
         "positions": torch.stack(poss),

@@ -18,12 +18,10 @@ import numpy as np
 import torch
 
 from perception.modeling.build import build_decoder
-from perception.training.cache import FeatureCache, load_backbone_net
+from perception.training.cache import load_backbone_net
 from perception.training.config import backbone_dir, cache_dir
-from perception.training.decoder_inputs import (
-    build_inputs,
-    uses_pixel_pos,
-)
+from perception.training.decoder_inputs import build_inputs, uses_pixel_pos
+from perception.training.features import FeatureSource, open_features
 from perception.training.loop import train
 from perception.training.matching import matched_loss
 from perception.training.queries import sample_query
@@ -35,14 +33,12 @@ DECODER_FILE = "gasa_decoder.pt"
 
 
 class DecoderTask:
-    """loop.Task over a FeatureCache."""
+    """loop.Task over a FeatureSource (its cache and its frozen backbone's conditioning)."""
 
     def __init__(
         self,
         decoder,
-        net,
-        cache: FeatureCache,
-        text_cache,
+        feats: FeatureSource,
         vocab,
         batch_size: int,
         n_views: int,
@@ -50,7 +46,7 @@ class DecoderTask:
         seed: int,
     ):
         self.model = decoder
-        self.net, self.cache, self.text, self.vocab = net, cache, text_cache, vocab
+        self.feats, self.cache, self.vocab = feats, feats.cache, vocab
         self.batch_size, self.n_views, self.frame_aug, self.seed = (
             batch_size,
             n_views,
@@ -58,7 +54,7 @@ class DecoderTask:
             seed,
         )
         self.cross_view = decoder.cfg.mode == "cross_view"
-        self.pixel_pos = uses_pixel_pos(decoder, net)
+        self.pixel_pos = uses_pixel_pos(decoder, feats.d_pix)
 
     def batch(self, step: int, rank: int, world_size: int):
         rng = np.random.default_rng([self.seed, step, rank, 2])
@@ -71,7 +67,7 @@ class DecoderTask:
                 continue
             items.append((s, views, q))
             flags.append(bool(rng.random() < self.frame_aug))
-        return build_inputs(self.net, self.cache, self.text, items, flags, self.pixel_pos)
+        return build_inputs(self.feats, items, flags, self.pixel_pos)
 
     def loss(self, model, batch):
         out = model(**batch.kw)
@@ -100,24 +96,45 @@ def save_decoder(decoder, path: Path, config_name: str, backbone: str, extra: di
     return path
 
 
+def training_features(cfg, split: str) -> FeatureSource:
+    """The FeatureSource of the run's cache split ("train" / "val"): the sim backbone's (its
+    net and the run's text cache) or the recipe's registered backbone's."""
+    root = cache_dir(cfg) / split
+    if cfg.backbone.name != "sim":
+        return open_features(root, backbone=recipe_backbone(cfg))
+    text = TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", load_vocabulary())
+    return open_features(root, net=load_backbone_net(backbone_dir(cfg) / "sim_backbone.pt"),
+                         text_cache=text)  # fmt: skip
+
+
+def recipe_backbone(cfg):
+    """The recipe's frozen backbone (a registered non-sim one), built from its weights; cached
+    per process, so train and val share one model."""
+    key = (cfg.backbone.name, cfg.backbone.weights)
+    if key not in _BACKBONES:
+        from perception.backbones import build_backbone
+        from perception.weights import backbone_kwargs
+
+        _BACKBONES[key] = build_backbone(key[0], **backbone_kwargs(key[0], key[1]))
+    return _BACKBONES[key]
+
+
+_BACKBONES: dict = {}
+
+
 def train_decoder(cfg, resume: bool, progress: bool) -> Path:
     st = cfg.decoder
-    base = cfg.base or cfg.out
     out = cfg.out / "decoder"
     vocab = load_vocabulary()
-    text = TextCache.load_or_build(base / "text_cache.pt", vocab)
-    bb_path = backbone_dir(cfg) / "sim_backbone.pt"
-    net = load_backbone_net(bb_path)
-    cache = FeatureCache(cache_dir(cfg) / "train")
-    val = FeatureCache(cache_dir(cfg) / "val")
+    feats, val = training_features(cfg, "train"), training_features(cfg, "val")
     torch.manual_seed(st.train.seed)
     decoder = build_decoder(st.config, **st.overrides)
     task = DecoderTask(
-        decoder, net, cache, text, vocab, st.batch_size, st.n_views, st.frame_aug, st.train.seed
+        decoder, feats, vocab, st.batch_size, st.n_views, st.frame_aug, st.train.seed
     )
 
     def validate(model):
-        return quick_eval(model, net, val, text, vocab, n=96)
+        return quick_eval(model, val, vocab, n=96)
 
     train(
         task,
@@ -132,13 +149,19 @@ def train_decoder(cfg, resume: bool, progress: bool) -> Path:
 
     if int(os.environ.get("RANK", "0")) == 0:
         n_params = sum(p.numel() for p in decoder.parameters())
+        weights = (str(backbone_dir(cfg) / "sim_backbone.pt") if cfg.backbone.name == "sim"
+                   else cfg.backbone.weights)  # fmt: skip
         save_decoder(
             decoder,
             out / DECODER_FILE,
             st.config,
-            str(bb_path),
-            {"overrides": dict(st.overrides), "params": n_params},
+            str(weights),
+            {
+                "overrides": dict(st.overrides),
+                "params": n_params,
+                "backbone_name": cfg.backbone.name,
+            },  # fmt: skip
         )
-        m = quick_eval(decoder.eval(), net, val, text, vocab, n=200)
+        m = quick_eval(decoder.eval(), val, vocab, n=200)
         (out / "metrics.json").write_text(json.dumps({"params": n_params, **m}, indent=1))
     return out / DECODER_FILE

@@ -13,9 +13,9 @@ from perception.training.queries import sample_query
 
 
 @torch.no_grad()
-def quick_eval(
-    decoder, net, cache, text_cache, vocab, n: int = 96, seed: int = 7, views=(0, 1, 2, 3)
-) -> dict:
+def quick_eval(decoder, feats, vocab, n: int = 96, seed: int = 7, views=(0, 1, 2, 3)) -> dict:
+    """feats: a features.FeatureSource over the val cache."""
+    cache = feats.cache
     rng = np.random.default_rng(seed)
     items = []
     while len(items) < n:
@@ -28,9 +28,8 @@ def quick_eval(
     pred, orac, absent_ok, present_ok = [], [], [], []
     for i in range(0, n, 8):
         chunk = items[i : i + 8]
-        batch = build_inputs(
-            net, cache, text_cache, chunk, [False] * len(chunk), uses_pixel_pos(decoder, net)
-        )
+        pp = uses_pixel_pos(decoder, feats.d_pix)
+        batch = build_inputs(feats, chunk, [False] * len(chunk), pp)
         masks, primary = batch.masks, batch.primary
         out = decoder(**batch.kw)
         B, N, Q, H, W = out.mask_logits.shape

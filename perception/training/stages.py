@@ -12,6 +12,10 @@ Stages (all by default, in order; each resumes from its own folder under ``out``
             ``ship`` stores in the backbone file
   ship      copy backbone + decoder checkpoints to ``ship`` (the Localizer's default)
 Under ``torchrun`` (WORLD_SIZE set) pretrain and decoder run DDP; the other stages run on rank 0.
+With another registered backbone (recipe ``backbone: {name: sam3, weights: DIR}`` or ``train
+--backbone sam3 --backbone-weights DIR``) that backbone stays frozen as it is: text, pretrain and
+finetune have nothing to do, cache stores its image features (backbone_cache.py), decoder and
+calibrate condition them through it, ship copies the decoder alone.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import json
 import shutil
 from pathlib import Path
 
-from perception.training.config import backbone_dir, cache_dir
+from perception.training.config import backbone_dir
 
 STAGES = ("text", "pretrain", "finetune", "cache", "decoder", "calibrate", "ship")
 BACKBONE_FILE = "sim_backbone.pt"
@@ -33,7 +37,17 @@ def _rank0() -> bool:
     return int(os.environ.get("RANK", "0")) == 0
 
 
+def _sim(cfg, stage: str) -> bool:
+    """Whether a sim-backbone stage applies (it says so when the recipe's backbone is frozen)."""
+    if cfg.backbone.name == "sim":
+        return True
+    print(f"{stage}: nothing to do, the {cfg.backbone.name} backbone is used frozen as it is")
+    return False
+
+
 def run_text(cfg):
+    if not _sim(cfg, "text"):
+        return None
     from perception.training.textcache import TextCache
     from perception.training.vocab import load_vocabulary
 
@@ -50,6 +64,8 @@ def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
     from perception.training.pretrain import PretrainTask, ViewStore, evaluate_backbone
     from perception.training.vocab import load_vocabulary
 
+    if not _sim(cfg, "pretrain"):
+        return None
     st = cfg.pretrain
     out = cfg.out / "pretrain"
     vocab = load_vocabulary()
@@ -155,6 +171,16 @@ def run_cache(cfg, progress: bool) -> Path:
     from perception.training.cache import build_cache
 
     out = cfg.out / "cache"
+    if cfg.backbone.name != "sim":
+        from perception.training.backbone_cache import build_backbone_cache
+        from perception.training.decoder_task import recipe_backbone
+
+        if _rank0():
+            bb, w = recipe_backbone(cfg), cfg.backbone.weights
+            build_backbone_cache(bb, cfg.train_data, out / "train", cfg.cache.max_scenes, w,
+                                 progress)  # fmt: skip
+            build_backbone_cache(bb, cfg.val_data, out / "val", cfg.cache.val_scenes, w, progress)
+        return out
     bb = backbone_dir(cfg) / BACKBONE_FILE
     if _rank0():
         build_cache(bb, cfg.train_data, out / "train", cfg.cache.max_scenes, progress)
@@ -174,24 +200,19 @@ def run_calibrate(cfg) -> dict:
     import torch
 
     from perception.modeling.build import load_decoder
-    from perception.training.cache import FeatureCache, load_backbone_net
     from perception.training.calibrate import calibrate_presence
-    from perception.training.textcache import TextCache
+    from perception.training.decoder_task import training_features
     from perception.training.vocab import load_vocabulary
 
     if not _rank0():
         return {}
-    base = cfg.base or cfg.out
     path = cfg.out / "decoder" / DECODER_FILE
-    owns_backbone = cfg.base is None or cfg.finetune is not None
+    owns_backbone = cfg.backbone.name == "sim" and (cfg.base is None or cfg.finetune is not None)
     if not path.exists() and cfg.finetune is not None:
         # a finetune recipe without the decoder stages: the decoder-free Localizer only
         return run_calibrate_backbone(cfg)
-    vocab = load_vocabulary()
-    text = TextCache.load_or_build(base / "text_cache.pt", vocab)
-    net = load_backbone_net(backbone_dir(cfg) / BACKBONE_FILE)
     cal = calibrate_presence(
-        load_decoder(str(path)), net, FeatureCache(cache_dir(cfg) / "train"), text, vocab
+        load_decoder(str(path)), training_features(cfg, "train"), load_vocabulary()
     )
     blob = torch.load(path, map_location="cpu", weights_only=True)
     blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])
@@ -252,6 +273,18 @@ def _backbone_presence(metrics_path: Path) -> dict:
     return out
 
 
+def _ship_decoder(cfg) -> None:
+    """A float16 copy of the run's decoder in ``cfg.ship`` (the loaders cast back)."""
+    import torch
+
+    blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
+    blob["state_dict"] = {
+        k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()
+    }
+    blob["stored_dtype"] = "float16"
+    torch.save(blob, cfg.ship / DECODER_FILE)
+
+
 def run_ship(cfg) -> None:
     """Copy the backbone (with its calibrated presence rule and the words it was trained on,
     for the Localizer's lexicon) and a float16 copy of the decoder (the repo budget is 20 MB;
@@ -269,6 +302,12 @@ def run_ship(cfg) -> None:
     if cfg.ship is None or not _rank0():
         return
     cfg.ship.mkdir(parents=True, exist_ok=True)
+    if cfg.backbone.name != "sim":  # a frozen backbone ships as it is: the decoder alone
+        _ship_decoder(cfg)
+        if (cfg.out / "decoder" / "metrics.json").exists():
+            shutil.copy2(cfg.out / "decoder" / "metrics.json", cfg.ship / "decoder_metrics.json")
+        print(f"shipped the decoder for {cfg.backbone.name} to {cfg.ship}")
+        return
     bb = torch.load(backbone_dir(cfg) / BACKBONE_FILE, weights_only=True)
     bb.update(_backbone_presence(backbone_dir(cfg) / "metrics.json"))
     bb["vocabulary"] = load_vocabulary().trained_words()  # the pretrain stage's vocabulary
@@ -276,12 +315,7 @@ def run_ship(cfg) -> None:
     # the canonical phrases' MiniLM features: a fresh Localizer then never loads MiniLM
     phrases = canonical_phrases(bb["vocabulary"])
     write_feature_table(MiniLMTextEncoder(), phrases, cfg.ship / TEXT_TABLE)
-    blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
-    blob["state_dict"] = {
-        k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()
-    }
-    blob["stored_dtype"] = "float16"
-    torch.save(blob, cfg.ship / DECODER_FILE)
+    _ship_decoder(cfg)
     # pretrain/ may be a base run's; finetune/ and decoder/ are always this run's own
     runs = ((cfg.base or cfg.out) / "pretrain", cfg.out / "finetune", cfg.out / "decoder")
     for d in runs:

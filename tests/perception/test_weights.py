@@ -12,20 +12,7 @@ import pytest
 from perception.localizer import Localizer, LocalizerConfig
 from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
 from sim.cli import main
-
-
-def _tiny_clip_tokenizer(folder) -> None:
-    """A byte-level CLIP tokenizer with no merges (one token per character): enough for random
-    weights, written without the network."""
-    from transformers import CLIPTokenizer
-
-    printable = [b for b in range(256) if chr(b).isprintable() and chr(b) != " "]
-    chars = [chr(b) for b in printable] + [chr(256 + i) for i in range(256 - len(printable))]
-    vocab = {t: i for i, t in enumerate(chars + [c + "</w>" for c in chars])}
-    vocab.update({"<|startoftext|>": len(vocab), "<|endoftext|>": len(vocab) + 1})
-    (folder / "vocab.json").write_text(json.dumps(vocab))
-    (folder / "merges.txt").write_text("#version: 0.2\n")
-    CLIPTokenizer(str(folder / "vocab.json"), str(folder / "merges.txt")).save_pretrained(folder)
+from tests.mocks.sam3_folder import tiny_clip_tokenizer
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +34,7 @@ def test_from_config_builds_sam3_from_a_local_folder(tmp_path, small_capture):
     torch.manual_seed(0)
     saved = Sam3Model(small_sam3_config())
     saved.save_pretrained(tmp_path)
-    _tiny_clip_tokenizer(tmp_path)
+    tiny_clip_tokenizer(tmp_path)
     cfg = LocalizerConfig(backbone="sam3", backbone_weights=str(tmp_path), decoder="none")
     loc = Localizer.from_config(cfg)
     assert isinstance(loc.backbone, Sam3Backbone)
@@ -157,7 +144,7 @@ def test_episode_runs_on_a_sam3_folder(tmp_path, capsys):
 
     torch.manual_seed(0)
     Sam3Model(small_sam3_config()).save_pretrained(tmp_path / "sam3")
-    _tiny_clip_tokenizer(tmp_path / "sam3")
+    tiny_clip_tokenizer(tmp_path / "sam3")
     argv = ["episode", "--command", "pick up the red mug", "--out", str(tmp_path / "ep"),
             "--backbone", "sam3", "--backbone-weights", str(tmp_path / "sam3")]  # fmt: skip
     assert main(argv) == 0, capsys.readouterr()

@@ -22,6 +22,7 @@ from perception.training.cache import FeatureCache, build_cache, load_backbone_n
 from perception.training.config import load_config
 from perception.training.data import ShardStore, multiview_sample, view_queries
 from perception.training.decoder_task import DecoderTask
+from perception.training.features import SimFeatures
 from perception.training.loop import TrainConfig, lr_at, train
 from perception.training.matching import matched_loss
 from perception.training.textcache import TextCache
@@ -63,7 +64,13 @@ def _task(setup, seed=0, pixel_pos=True):
     torch.manual_seed(seed)
     dec = build_decoder("tiny", pix_dim=16 + (pixel_channels() + 1 if pixel_pos else 0))
     return DecoderTask(
-        dec, net, cache, text, VOCAB, batch_size=2, n_views=3, frame_aug=0.5, seed=seed
+        dec,
+        SimFeatures(net, cache, text),
+        VOCAB,
+        batch_size=2,
+        n_views=3,
+        frame_aug=0.5,
+        seed=seed,
     )
 
 
@@ -264,7 +271,7 @@ def test_presence_calibration_picks_a_rule_on_training_samples(setup):
 
     task = _task(setup)
     root, net, cache, text = setup
-    cal = calibrate_presence(task.model, net, cache, text, VOCAB, n=16)
+    cal = calibrate_presence(task.model, task.feats, VOCAB, n=16)
     assert cal["rule"] in RULES and 0.0 <= cal["threshold"] <= 1.0
     assert set(cal["rules"]) == set(RULES)
     assert 0.0 <= cal["heldout_balanced_acc"] <= 1.0

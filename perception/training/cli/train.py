@@ -43,6 +43,15 @@ def add_arguments(parser) -> None:
         metavar="KEY=VALUE",
         help="decoder TrainConfig override, e.g. lr=1e-4 (repeatable)",
     )
+    parser.add_argument(
+        "--backbone",
+        default=None,
+        help="the frozen backbone the decoder trains on (registered name, e.g. sam3; default: "
+        "the recipe's, else the sim backbone it trains)",
+    )
+    parser.add_argument(
+        "--backbone-weights", default=None, help="local weights of --backbone (sam3: a folder)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
@@ -51,10 +60,17 @@ def run(args) -> int:
 
     import yaml
 
-    from perception.training.config import load_config
+    from perception.training.config import BackboneChoice, load_config
+    from perception.weights import backbone_kwargs
 
     try:
         cfg = load_config(args.config, out=args.out, base=args.base)
+        if args.backbone is not None or args.backbone_weights is not None:
+            name = args.backbone or cfg.backbone.name
+            cfg = dataclasses.replace(cfg, backbone=BackboneChoice(name, args.backbone_weights))
+            cfg.__post_init__()  # the recipe's stages checked against the new backbone
+        if cfg.backbone.name != "sim":  # a bad weights path: one line, before any stage runs
+            backbone_kwargs(cfg.backbone.name, cfg.backbone.weights)
     except (OSError, ValueError, TypeError, yaml.YAMLError) as e:  # a bad recipe: one line
         print(f"error: {e}")
         return 2

@@ -1,0 +1,1 @@
+"""Test doubles and fixtures shared across test folders."""

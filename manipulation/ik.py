@@ -15,7 +15,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from manipulation.kinematics import A2, A3, D1, D4, D5, D6, JOINT_LIMITS_RAD
+from manipulation.kinematics import (
+    A2,
+    A3,
+    D1,
+    D4,
+    D5,
+    D6,
+    JOINT_LIMITS_RAD,
+    MIN_LINK_HEIGHT_M,
+    link_heights_m,
+)
 
 _TWO_PI = 2.0 * math.pi
 # Tolerance for acos arguments slightly outside [-1, 1] from round-off on reachable poses.
@@ -171,6 +181,7 @@ def nearest_solution(
     q_current_rad: np.ndarray,
     limits_rad: np.ndarray = JOINT_LIMITS_RAD,
     weights: np.ndarray | None = None,
+    min_link_height_m: float | None = MIN_LINK_HEIGHT_M,
 ) -> IKSolution | None:
     """Like ``select_nearest`` but returns the IKSolution (q shifted by the chosen 2pi, flags
     kept; flags are 0 for plain arrays) or None."""
@@ -191,6 +202,8 @@ def nearest_solution(
     best = np.take_along_axis(cand, k[:, None, :], axis=1)[:, 0, :]
     d = np.take_along_axis(dist, k[:, None, :], axis=1)[:, 0, :] * w
     feasible = np.all(np.isfinite(d), axis=1)
+    if min_link_height_m is not None:  # an elbow-down branch puts the arm through the table
+        feasible &= link_heights_m(Q).min(axis=-1) >= min_link_height_m
     if not np.any(feasible):
         return None
     score = np.where(feasible, d.max(axis=1) + 1e-6 * (d**2).sum(axis=1), np.inf)
@@ -206,15 +219,18 @@ def select_nearest(
     q_current_rad: np.ndarray,
     limits_rad: np.ndarray = JOINT_LIMITS_RAD,
     weights: np.ndarray | None = None,
+    min_link_height_m: float | None = MIN_LINK_HEIGHT_M,
 ) -> np.ndarray | None:
     """The solution nearest to q_current (6,) [rad] inside limits (6, 2) [rad], or None.
+    Solutions whose elbow or wrist frames lie below ``min_link_height_m`` above the table are
+    never chosen (None: no such rule).
 
     Each joint may be shifted by +-2pi when the shifted value stays inside the limits (the
     UR10e joints turn +-2pi); per joint the representative closest to the current value is
     used. Distance: weighted max-norm over joints (``weights`` (6,), default 1), tie broken by
     the squared 2-norm, so the move that finishes soonest under equal joint speeds wins.
     """
-    best = nearest_solution(solutions, q_current_rad, limits_rad, weights)
+    best = nearest_solution(solutions, q_current_rad, limits_rad, weights, min_link_height_m)
     return None if best is None else best.q_rad
 
 

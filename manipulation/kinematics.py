@@ -44,6 +44,13 @@ HOME_Q_RAD = np.array([2.7858, -1.9337, 2.0687, -1.7058, -1.5708, 1.2150])
 HOME_Q_RAD.setflags(write=False)
 
 
+# The arm's own links above the table (z = 0): the origins of the DH frames of the elbow and
+# the three wrist joints (frames 2-5; frame 1 is the shoulder on the base, 6 the flange, which
+# the TCP rules cover). 6 cm: about the radius of the UR10e's elbow and wrist housings.
+ARM_LINK_FRAMES = (2, 3, 4, 5)
+MIN_LINK_HEIGHT_M = 0.06
+
+
 class KinematicsError(ValueError):
     """Bad joint array or transform passed to kinematics."""
 
@@ -87,6 +94,12 @@ def joint_frames(q: np.ndarray) -> np.ndarray:
     for i in range(6):
         frames[..., i + 1, :, :] = frames[..., i, :, :] @ A[..., i, :, :]
     return frames
+
+
+def link_heights_m(q: np.ndarray) -> np.ndarray:
+    """Heights above the table [m] of the elbow and wrist frames (ARM_LINK_FRAMES) of joints
+    q (..., 6) [rad]: (..., 4)."""
+    return joint_frames(q)[..., ARM_LINK_FRAMES, 2, 3]
 
 
 def fk_flange(q: np.ndarray) -> np.ndarray:

@@ -13,7 +13,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manipulation.gripper import GRIPPER_STROKE_M, GRIPPER_TCP_OFFSET_M, T_flange_tcp_from_offset
-from manipulation.kinematics import JOINT_LIMITS_RAD, JOINT_MAX_SPEED_RAD_S, fk
+from manipulation.kinematics import (
+    JOINT_LIMITS_RAD,
+    JOINT_MAX_SPEED_RAD_S,
+    MIN_LINK_HEIGHT_M,
+    fk,
+    link_heights_m,
+)
 from manipulation.motion import (
     Command,
     GripperMove,
@@ -59,6 +65,9 @@ class SafetyConfig:
     joint_max_speed_rad_s, joint_max_accel_rad_s2: (6,) caps [rad/s], [rad/s^2].
     joint_limits_rad: (6, 2) [lower, upper] [rad].
     tcp_offset_m: flange -> TCP along flange z [m]; stroke_m: gripper stroke [m].
+    min_link_height_m: lowest the elbow and wrist frames may go above the table [m]
+        (kinematics.ARM_LINK_FRAMES; a joint-space move can swing the elbow through the table
+        while the TCP stays high).
     """
 
     workspace_min_m: tuple[float, float, float] = (-1.1, -1.1, 0.0)
@@ -72,6 +81,7 @@ class SafetyConfig:
     joint_limits_rad: tuple[float, ...] = field(default_factory=lambda: _t(JOINT_LIMITS_RAD))
     tcp_offset_m: float = GRIPPER_TCP_OFFSET_M
     stroke_m: float = GRIPPER_STROKE_M
+    min_link_height_m: float = MIN_LINK_HEIGHT_M
 
     def __post_init__(self) -> None:
         for name in (
@@ -112,6 +122,10 @@ class SafetyConfig:
             "tcp_offset_m": (self.tcp_offset_m, -1e-12, 0.5),
             "stroke_m": (self.stroke_m, 0.0, 0.3),
         }
+        if not (math.isfinite(self.min_link_height_m) and -1.0 <= self.min_link_height_m <= 0.5):
+            raise SafetyConfigError(
+                f"SafetyConfig.min_link_height_m must be in [-1, 0.5], got {self.min_link_height_m}"
+            )
         for name, (value, low, high) in checks.items():
             if not (math.isfinite(value) and low < value <= high):
                 raise SafetyConfigError(
@@ -186,6 +200,19 @@ def _check_joint_limits(Q: np.ndarray, config: SafetyConfig, what: str) -> None:
         )
 
 
+def _check_links(Q: np.ndarray, config: SafetyConfig, what: str) -> None:
+    """Elbow and wrist frames above the table for joints Q (N, 6); raises on the lowest."""
+    z = link_heights_m(Q).min(axis=-1)
+    if np.any(z < config.min_link_height_m - _SLACK):
+        i = int(np.argmin(z))
+        raise SafetyViolation(
+            "link_height",
+            z[i],
+            config.min_link_height_m,
+            f"{what}: an arm link {z[i]:.4f} m above the table (sample {i})",
+        )
+
+
 def check_pose_target(T_base_tcp: np.ndarray, config: SafetyConfig) -> None:
     """Validate a TCP target (4, 4): a rigid transform inside the box, off the base axis,
     fingertips above the table. Raises SafetyViolation."""
@@ -203,6 +230,7 @@ def check_joint_target(q_rad: np.ndarray, config: SafetyConfig) -> None:
         raise SafetyViolation("malformed", 0, 0, f"q_rad must be 6 finite values, got {q!r}")
     _check_joint_limits(q[None], config, "joint target")
     _check_poses(fk(q, config.T_flange_tcp)[None], config, "joint target")
+    _check_links(q[None], config, "joint target")
 
 
 def check_speeds(kind: str, speed: float, accel: float, config: SafetyConfig) -> None:
@@ -241,6 +269,7 @@ def check_trajectory(trajectory, config: SafetyConfig) -> None:
     _check_joint_limits(Q, config, "trajectory")
     T = fk(Q, config.T_flange_tcp)
     _check_poses(T, config, "trajectory")
+    _check_links(Q, config, "trajectory")
     if len(t) < 2:
         return
     dt = np.diff(t)

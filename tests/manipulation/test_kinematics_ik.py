@@ -8,11 +8,14 @@ import pytest
 from manipulation.gripper import DEFAULT_GRIPPER, GripperSpec, GripperSpecError
 from manipulation.ik import IKError, ik, ik_flange, ik_nearest, nearest_solution, select_nearest
 from manipulation.kinematics import (
+    HOME_Q_RAD,
     JOINT_LIMITS_RAD,
+    MIN_LINK_HEIGHT_M,
     KinematicsError,
     fk,
     fk_flange,
     jacobian,
+    link_heights_m,
     within_limits,
 )
 from manipulation.transforms import (
@@ -117,8 +120,9 @@ def test_ik_round_trip_and_contains_original():
         assert _ang_diff(Q, q[i]).max(axis=1).min() < 1e-7
         flags = {(s.shoulder, s.wrist, s.elbow) for s in sols}
         assert len(flags) == len(sols)  # one solution per branch
-        # selecting from the original's own neighbourhood returns the original exactly
-        assert np.allclose(select_nearest(sols, q[i]), q[i], atol=1e-7)
+        # selecting from the original's own neighbourhood returns the original exactly (random
+        # joints put the elbow anywhere: the table rule off)
+        assert np.allclose(select_nearest(sols, q[i], min_link_height_m=None), q[i], atol=1e-7)
 
 
 def test_ik_cross_check_against_ur_analytic_ik():
@@ -178,6 +182,26 @@ def test_select_nearest_uses_2pi_shifts_and_limits():
     assert best is not None and best.elbow == 1
     with pytest.raises(IKError):
         select_nearest(sols, np.zeros(5))
+
+
+def test_the_nearest_solution_never_puts_the_arm_through_the_table():
+    """From the home pose the joint-space nearest solution for a low grasp at (0.4, 0) m is
+    the elbow-down branch (elbow 0.28 m under the table top); the default rule picks the
+    elbow-up one, and every chosen solution keeps the elbow and wrists above the table."""
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # tool pointing down
+    T[:3, 3] = [0.4, 0.0, 0.015]
+    sols = ik(T, T_FT)
+    raw = select_nearest(sols, HOME_Q_RAD, min_link_height_m=None)
+    assert link_heights_m(raw).min() < 0.0  # the branch the rule is for
+    q = ik_nearest(T, HOME_Q_RAD, T_FT)
+    assert q is not None and link_heights_m(q).min() >= MIN_LINK_HEIGHT_M
+    assert np.allclose(fk(q, T_FT), T, atol=1e-9)
+    rng = np.random.default_rng(9)
+    for p in rng.uniform([0.35, -0.45, 0.0], [0.95, 0.45, 0.3], (50, 3)):
+        T[:3, 3] = p
+        q = ik_nearest(T, HOME_Q_RAD, T_FT)
+        assert q is None or link_heights_m(q).min() >= MIN_LINK_HEIGHT_M
 
 
 def test_wrist_singularity_uses_hint():

@@ -7,8 +7,8 @@ import pytest
 
 from manipulation.backends.base import RobotBackend, RobotState
 from manipulation.grasp import top_down_tcp
-from manipulation.ik import ik_nearest
-from manipulation.kinematics import fk
+from manipulation.ik import ik, ik_nearest
+from manipulation.kinematics import fk, link_heights_m
 from manipulation.motion import GripperMove, JointMove, JointTrajectory, LinearMove
 from manipulation.safety import (
     SafetyConfig,
@@ -73,6 +73,26 @@ def test_joint_rules():
     q = Q_READY.copy()
     q[1] += 0.8  # shoulder down: TCP dives below the table
     assert _rule(check_joint_target, q, CFG).rule in ("fingertip_height", "workspace")
+
+
+def test_an_elbow_under_the_table_is_refused_while_the_tcp_is_fine():
+    """The elbow-down IK branch of a low grasp: the TCP pose passes every TCP rule, the elbow
+    is 0.28 m under the table top; the link rule refuses the joint target and any trajectory
+    through it, and a config without the rule (-1 m) lets it through."""
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = [0.4, 0.0, 0.015]
+    check_pose_target(T, CFG)
+    sols = [s.q_rad for s in ik(T, CFG.T_flange_tcp)]
+    down = min(sols, key=lambda q: link_heights_m(q).min())
+    assert link_heights_m(down).min() < -0.2
+    v = _rule(check_joint_target, down, CFG)
+    assert v.rule == "link_height" and v.value == pytest.approx(link_heights_m(down).min())
+    turn = _traj(down, down + [0, 0, 0, 0, 0, 0.05], 100.0)  # the wrist turns, the TCP stays
+    assert _rule(check_trajectory, turn, CFG).rule == "link_height"
+    check_joint_target(down, SafetyConfig(min_link_height_m=-1.0))
+    with pytest.raises(SafetyConfigError, match="min_link_height_m"):
+        SafetyConfig(min_link_height_m=0.8)
 
 
 def test_speed_rules():
@@ -223,7 +243,11 @@ def test_property_joint_targets_10k():
         if rng.random() < 0.5:  # half the samples inside the limits to exercise the TCP rules
             q = np.clip(q, lim[:, 0], lim[:, 1])
         in_limits = bool(np.all((q >= lim[:, 0]) & (q <= lim[:, 1])))
-        expect = in_limits and _inside_pose(ur10e.forward_kinematics_with_tcp(*q, T_FT), CFG)
+        expect = (
+            in_limits
+            and _inside_pose(ur10e.forward_kinematics_with_tcp(*q, T_FT), CFG)
+            and link_heights_m(q).min() >= CFG.min_link_height_m
+        )
         assert _accepted(check_joint_target, q) == expect, q
         inside += expect
         outside += not expect

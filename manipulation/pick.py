@@ -29,8 +29,7 @@ from manipulation.grasp import (
     plan_top_down_grasp,
 )
 from manipulation.ik import ik_nearest
-from manipulation.kinematics import home_q_rad
-from manipulation.motion import Command, GripperMove, JointMove, LinearMove, tcp_limited_joint_caps
+from manipulation.motion import Command, GripperMove, JointMove, LinearMove
 from manipulation.pick_config import PickConfig, PickConfigError
 from manipulation.place import PLACE_REASONS, PlaceError, PlaceHook, checked_place_commands
 from manipulation.rim_grasp import plan_rim_grasp, rim_from_points
@@ -338,35 +337,7 @@ def checked_pick_commands(
     """(stage, command) pairs of the pick, validated by check_plan, re-timed slower on joint
     speed/accel breaches. When the pre-grasp is below config.transit_height_m the joint move
     goes to a transit pose above it (a joint-space swing stays clear of tall neighbours) and a
-    straight descent ("descend") follows. When the joint-space swing from q_now would take the
-    elbow or a wrist through the table (after a wrist scan's low side view), the arm first
-    goes to the home pose ("ready", folded high above the table) and swings from there."""
-    try:
-        return _staged_pick(plan, q_now, config)
-    except SafetyViolation as e:
-        if e.rule != "link_height":
-            raise
-    home = home_q_rad()
-    v, a = tcp_limited_joint_caps(
-        q_now, home, config.joint_speed_rad_s, config.joint_accel_rad_s2,
-        config.gripper.T_flange_tcp, config.safety.max_tcp_speed_m_s,
-        config.safety.max_tcp_accel_m_s2,
-    )  # fmt: skip
-    return _staged_pick(plan, q_now, config, ready=JointMove(home, v, a))
-
-
-def _staged_pick(
-    plan: GraspPlan, q_now: np.ndarray, config: PickConfig, ready: JointMove | None = None
-) -> list[tuple[str, Command]]:
-    """checked_pick_commands from q_now, or (``ready``) from q_now through ready's pose."""
-    q_start = q_now
-    if ready is not None:  # the pick's joint move then starts at the ready pose
-        q_now = np.asarray(ready.q_goal_rad, float)
-        q_pre = ik_nearest(plan.T_base_pregrasp, q_now, config.gripper.T_flange_tcp,
-                           config.safety.limits)  # fmt: skip
-        if q_pre is None:
-            raise SafetyViolation("motion", 0, 0, "pre-grasp unreachable from the ready pose")
-        plan = replace(plan, q_pregrasp_rad=q_pre)
+    straight descent ("descend") follows."""
     T_pre = plan.T_base_pregrasp
     transit = None
     if T_pre[2, 3] < config.transit_height_m:
@@ -393,10 +364,8 @@ def _staged_pick(
             descend = LinearMove(T_pre, config.transit_speed_m_s / 2**k,
                                  config.linear_accel_m_s2 / 4**k)  # fmt: skip
             staged.insert(2, ("descend", descend))
-        if ready is not None:
-            staged.insert(0, ("ready", ready))
         try:
-            check_plan([c for _, c in staged], q_start, config.safety)
+            check_plan([c for _, c in staged], q_now, config.safety)
             return staged
         except SafetyViolation as e:
             if e.rule not in ("joint_speed", "joint_accel") or k == config.slowdowns:

@@ -2,8 +2,8 @@
 
 When an answer is ``not_found`` with some evidence (a candidate, or a relation's reference,
 whose consensus is at least ``LookAgainConfig.min_evidence`` of the presence threshold),
-``ambiguous``, or found but unsure (seen in fewer than ``min_views`` views, or beside a
-sub-threshold candidate with evidence; ``look_again_targets``), the
+``ambiguous``, or found but unsure (seen in fewer than ``min_views`` views, scored barely over
+the threshold, or beside a sub-threshold candidate with evidence; ``look_again_targets``), the
 arm takes closer views around the candidate(s)
 (``distance_m`` from each, looking down at ``elevation_deg``, from the robot side and both
 flanks), the new views join the old ones in the base frame, and perception decides again. At
@@ -31,7 +31,8 @@ class LookAgainConfig:
     elevation_deg: viewing elevation; azimuths_deg: around the candidate, 0 = from the robot's
     side; min_evidence: the share of the presence threshold a not-found candidate needs to be
     looked at again; max_candidates: how many to look at; min_views: a found object seen in
-    fewer views than this is looked at again."""
+    fewer views than this is looked at again; unsure_margin: so is one whose score is less
+    than this over the presence threshold."""
 
     rounds: int = 1
     distance_m: float = 0.36
@@ -40,6 +41,7 @@ class LookAgainConfig:
     min_evidence: float = 0.5
     max_candidates: int = 2
     min_views: int = 2
+    unsure_margin: float = 0.1
 
 
 def look_at_rotation(p_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
@@ -89,10 +91,10 @@ def look_again_targets(status: str, detail: dict, threshold: float,
     - not_found: the candidates with evidence (score >= min_evidence x threshold); when the
       target itself passed the threshold, the miss was a relation's reference, so its
       reference candidates with evidence;
-    - found: the chosen one when it was seen in fewer than min_views views, or when a
-      candidate with evidence is under the threshold (a sub-threshold object a qualifier, or
-      the right class, may have missed: a moving camera sees each object in fewer views),
-      with the best such candidate.
+    - found: the chosen one when it was seen in fewer than min_views views or scored less
+      than unsure_margin over the threshold, and beside it the best candidate with evidence
+      that is under the threshold (a sub-threshold object a qualifier, or the right class,
+      may have missed: a moving camera sees each object in fewer views).
     """
     detail = detail if isinstance(detail, dict) else {}
     if detail.get("frame") not in (None, "world", "base"):
@@ -118,7 +120,9 @@ def look_again_targets(status: str, detail: dict, threshold: float,
         if chosen is None:
             return []
         others = weak(c for k, c in enumerate(cands) if k != i)
-        if len(chosen.get("views", [])) >= cfg.min_views and not others:
+        unsure = (len(chosen.get("views", [])) < cfg.min_views
+                  or float(chosen.get("score", 0.0)) < threshold + cfg.unsure_margin)  # fmt: skip
+        if not unsure and not others:
             return []
         keep = [chosen, *others]
     else:

@@ -32,7 +32,8 @@ def test_which_answers_are_worth_another_look():
     assert _targets(_answer("found", [_cand(0.5, 0.9)], chosen=0), 0.6, cfg) == []
     cam = _answer("not_found", [_cand(0.5, 0.5)], frame="cam:wrist0")
     assert _targets(cam, 0.6, cfg) == []  # not in the base frame: nowhere to look
-    assert _targets(_answer("found", [_cand(0.5, 0.65)], chosen=0), 0.6, cfg) == []
+    barely = _answer("found", [_cand(0.5, 0.65)], chosen=0)
+    assert [t[0] for t in _targets(barely, 0.6, cfg)] == [0.5]  # under 0.6 + unsure_margin
     beside = _answer("found", [_cand(0.5, 0.9), _cand(0.8, 0.45), _cand(0.3, 0.2)], chosen=0)
     # a sub-threshold candidate with evidence may be the object a qualifier asked for
     assert [t[0] for t in _targets(beside, 0.6, cfg)] == [0.5, 0.8]

@@ -1,10 +1,8 @@
 """Look again: a moving (wrist) camera can take more views of what it is unsure about.
 
-When an answer is ``not_found`` with some evidence (a candidate, or a relation's reference,
-whose consensus is at least ``LookAgainConfig.min_evidence`` of the presence threshold),
-``ambiguous``, or found but unsure (seen in fewer than ``min_views`` views, scored barely over
-the threshold, or beside a sub-threshold candidate with evidence; ``look_again_targets``), the
-arm takes closer views around the candidate(s)
+When an answer is ``not_found`` with some evidence (a candidate whose consensus is at least
+``LookAgainConfig.min_evidence`` of the presence threshold), ``ambiguous``, or found but seen in
+fewer than ``min_views`` views, the arm takes closer views around the candidate(s)
 (``distance_m`` from each, looking down at ``elevation_deg``, from the robot side and both
 flanks), the new views join the old ones in the base frame, and perception decides again. At
 most ``rounds`` rounds, each reported. One loop for the sim's wrist rig and ``robot --scan``:
@@ -31,8 +29,7 @@ class LookAgainConfig:
     elevation_deg: viewing elevation; azimuths_deg: around the candidate, 0 = from the robot's
     side; min_evidence: the share of the presence threshold a not-found candidate needs to be
     looked at again; max_candidates: how many to look at; min_views: a found object seen in
-    fewer views than this is looked at again; unsure_margin: so is one whose score is less
-    than this over the presence threshold."""
+    fewer views than this is looked at again."""
 
     rounds: int = 1
     distance_m: float = 0.36
@@ -41,7 +38,6 @@ class LookAgainConfig:
     min_evidence: float = 0.5
     max_candidates: int = 2
     min_views: int = 2
-    unsure_margin: float = 0.1
 
 
 def look_at_rotation(p_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
@@ -85,49 +81,24 @@ def scan_joints(viewpoints, q_start: np.ndarray, T_flange_cam: np.ndarray):
 def look_again_targets(status: str, detail: dict, threshold: float,
                        cfg: LookAgainConfig) -> list[np.ndarray]:  # fmt: skip
     """Candidate centres [m, base frame] worth another look, best first ([] = none), from an
-    answer's status and its LocateResult JSON (candidates, chosen_index, references, frame).
-
-    - ambiguous: the best candidates;
-    - not_found: the candidates with evidence (score >= min_evidence x threshold); when the
-      target itself passed the threshold, the miss was a relation's reference, so its
-      reference candidates with evidence;
-    - found: the chosen one when it was seen in fewer than min_views views or scored less
-      than unsure_margin over the threshold, and beside it the best candidate with evidence
-      that is under the threshold (a sub-threshold object a qualifier, or the right class,
-      may have missed: a moving camera sees each object in fewer views).
-    """
+    answer's status and its LocateResult JSON (candidates, chosen_index, frame)."""
     detail = detail if isinstance(detail, dict) else {}
-    if detail.get("frame") not in (None, "world", "base"):
-        return []  # a pose-free answer in a camera frame: its candidates are not in the base frame
-    cands = detail.get("candidates", [])
-    ranked = sorted(cands, key=lambda c: -float(c.get("score", 0.0)))
-    evidence = cfg.min_evidence * threshold
-
-    def weak(pool) -> list[dict]:  # under the threshold but with evidence, best first
-        return [c for c in sorted(pool, key=lambda c: -float(c.get("score", 0.0)))
-                if evidence <= float(c.get("score", 0.0)) < threshold]  # fmt: skip
-
+    cands = sorted(detail.get("candidates", []), key=lambda c: -float(c.get("score", 0.0)))
     if status == "ambiguous":
-        keep = ranked[: cfg.max_candidates]
+        keep = cands[: cfg.max_candidates]
     elif status == "not_found":
-        if ranked and float(ranked[0].get("score", 0.0)) >= threshold:
-            keep = weak(detail.get("references", []))  # the target is there, its reference not
-        else:
-            keep = [c for c in ranked if float(c.get("score", 0.0)) >= evidence]
+        keep = [c for c in cands if float(c.get("score", 0.0)) >= cfg.min_evidence * threshold]
+        keep = keep[: cfg.max_candidates]
     elif status == "found":
         i = detail.get("chosen_index")
-        chosen = cands[i] if i is not None and 0 <= i < len(cands) else None
-        if chosen is None:
+        chosen = detail.get("candidates", [])[i] if i is not None else None
+        if chosen is None or len(chosen.get("views", [])) >= cfg.min_views:
             return []
-        others = weak(c for k, c in enumerate(cands) if k != i)
-        unsure = (len(chosen.get("views", [])) < cfg.min_views
-                  or float(chosen.get("score", 0.0)) < threshold + cfg.unsure_margin)  # fmt: skip
-        if not unsure and not others:
-            return []
-        keep = [chosen, *others]
+        keep = [chosen]  # seen in too few views to trust: look at it from more sides
     else:
         return []
-    keep = keep[: cfg.max_candidates]
+    if detail.get("frame") not in (None, "world", "base"):
+        return []  # a pose-free answer in a camera frame: its candidates are not in the base frame
     return [np.asarray(c["center_m"], float) for c in keep if c.get("center_m") is not None]
 
 

@@ -8,7 +8,6 @@ from typing import NamedTuple
 import numpy as np
 
 from perception.language.parse import CommandParse
-from perception.presence import CandidateRule
 from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance, LocateResult
 from perception.spatial.resolve import resolve
 from perception.spatial.selection import Candidates, SpatialConvention
@@ -45,7 +44,6 @@ def decide(
     convention: SpatialConvention,
     ambiguity_margin: float,
     candidate_threshold: float | None = None,
-    candidate_rule: CandidateRule | None = None,
 ) -> Decision:
     """parse: the command's CommandParse; targets: instances of the target phrase (best score
     first); refs: one instance list per reference phrase of ``parse.relation`` (empty lists
@@ -57,19 +55,10 @@ def decide(
     instance-consensus rule), an instance below it is by that same calibrated rule not the
     object, so it is no candidate for spatial selection either: otherwise a weak false
     positive (a cube half-read as a sphere) wins "the smallest sphere" or "the cup near the
-    plate". candidate_rule (a moving camera's, which sees each object in fewer views): an
-    instance under candidate_threshold that several views found stays a candidate. The
-    returned indices still index ``targets`` / the first reference list."""
+    plate". The returned indices still index ``targets`` / the first reference list."""
     if candidate_threshold is not None:
-
-        def ok(t: Instance) -> bool:
-            if t.score >= candidate_threshold:
-                return True
-            r = candidate_rule
-            return r is not None and t.score >= r.threshold and len(t.members) >= r.min_views
-
-        keep = [i for i, t in enumerate(targets) if ok(t)]
-        keep_r = [[i for i, r in enumerate(rs) if ok(r)] for rs in refs]
+        keep = [i for i, t in enumerate(targets) if t.score >= candidate_threshold]
+        keep_r = [[i for i, r in enumerate(rs) if r.score >= candidate_threshold] for rs in refs]
         kept_refs = [[rs[i] for i in k] for rs, k in zip(refs, keep_r, strict=True)]
         d = decide(
             parse, [targets[i] for i in keep], kept_refs, presence, threshold, rule, convention,

@@ -444,32 +444,24 @@ class Localizer:
         )
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []
-        raw: dict[ObjectPhrase, list[Instance]] = {}  # each reference's candidates, found or not
         if parsed.relation is not None:
             seen: dict[ObjectPhrase, list[Instance]] = {}
             for ref in parsed.relation.references:
                 if ref not in seen:
                     r_inst, r_presence, *_ = self._propose_phrase(state, ref, 0, timings)
-                    raw[ref] = r_inst
                     seen[ref] = r_inst if r_presence >= threshold else []
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])
         t0 = time.perf_counter()
         rule = "presence head" if self.calibration is None else self.calibration.rule
-        consensus = rule == INSTANCE_CONSENSUS
-        cal = self.calibration
-        cand_rule = cal.candidate_rule_for(capture.meta.get("rig")) if consensus and cal else None
         decision = decide(
             parsed, targets, ref_lists, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,
-            threshold if consensus else None, cand_rule,
+            threshold if rule == INSTANCE_CONSENSUS else None,
         )  # fmt: skip
         timings["selection"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - t_start
-        # an absent reference's candidates are reported too (what a moving camera looks at)
-        refs = []
-        if ref_lists:
-            refs = ref_lists[0] or raw[parsed.relation.references[0]]
+        refs = ref_lists[0] if ref_lists else []
         res = locate_result(
             text, parsed, state.geometry, decision, targets, refs, presence, probs, labels,
             self.config.instances.mask_threshold, timings,

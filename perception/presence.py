@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import torch
@@ -30,26 +30,14 @@ RULES = (
 )
 
 
-class CandidateRule(NamedTuple):
-    """With the instance-consensus rule, an instance under the presence threshold stays a
-    candidate for spatial selection when its consensus reaches ``threshold`` and at least
-    ``min_views`` views found it (fitted per rig on training scenes:
-    benchmarks/fit_wrist_candidates.py)."""
-
-    threshold: float
-    min_views: int
-
-
 @dataclass(frozen=True)
 class PresenceCalibration:
     """rule: one of RULES or INSTANCE_CONSENSUS; threshold: absent below it; by_rig: thresholds
-    for particular capture rigs (``Capture.meta["rig"]``, e.g. "wrist"); candidates_by_rig:
-    those rigs' CandidateRule."""
+    for particular capture rigs (``Capture.meta["rig"]``, e.g. "wrist")."""
 
     rule: str
     threshold: float
     by_rig: Mapping[str, float] = field(default_factory=dict)
-    candidates_by_rig: Mapping[str, CandidateRule] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.rule not in (*RULES, INSTANCE_CONSENSUS):
@@ -64,16 +52,10 @@ class PresenceCalibration:
         if "presence_rule" not in blob or blob["presence_rule"] is None:
             return None
         by_rig = {str(k): float(v) for k, v in dict(blob.get("presence_thresholds", {})).items()}
-        cands = {str(k): CandidateRule(float(v[0]), int(v[1]))
-                 for k, v in dict(blob.get("candidate_rules", {})).items()}  # fmt: skip
-        return cls(str(blob["presence_rule"]), float(blob.get("presence_threshold", 0.5)), by_rig,
-                   cands)  # fmt: skip
+        return cls(str(blob["presence_rule"]), float(blob.get("presence_threshold", 0.5)), by_rig)
 
     def threshold_for(self, rig: str | None) -> float:
         return float(self.by_rig.get(rig, self.threshold)) if rig is not None else self.threshold
-
-    def candidate_rule_for(self, rig: str | None) -> CandidateRule | None:
-        return self.candidates_by_rig.get(rig) if rig is not None else None
 
 
 def presence_value(

@@ -10,9 +10,8 @@ from sim.episodes.spec import EpisodeSpec
 from .conftest import cube_objects
 
 
-def _answer(status, candidates, chosen=None, frame="world", references=()):
-    detail = {"candidates": candidates, "chosen_index": chosen, "frame": frame,
-              "references": list(references)}  # fmt: skip
+def _answer(status, candidates, chosen=None, frame="world"):
+    detail = {"candidates": candidates, "chosen_index": chosen, "frame": frame}
     return Perceived(status=status, message="", timings_s={}, detail=detail)
 
 
@@ -32,14 +31,6 @@ def test_which_answers_are_worth_another_look():
     assert _targets(_answer("found", [_cand(0.5, 0.9)], chosen=0), 0.6, cfg) == []
     cam = _answer("not_found", [_cand(0.5, 0.5)], frame="cam:wrist0")
     assert _targets(cam, 0.6, cfg) == []  # not in the base frame: nowhere to look
-    barely = _answer("found", [_cand(0.5, 0.65)], chosen=0)
-    assert [t[0] for t in _targets(barely, 0.6, cfg)] == [0.5]  # under 0.6 + unsure_margin
-    beside = _answer("found", [_cand(0.5, 0.9), _cand(0.8, 0.45), _cand(0.3, 0.2)], chosen=0)
-    # a sub-threshold candidate with evidence may be the object a qualifier asked for
-    assert [t[0] for t in _targets(beside, 0.6, cfg)] == [0.5, 0.8]
-    no_ref = _answer("not_found", [_cand(0.5, 0.9)], references=[_cand(0.7, 0.4), _cand(0.2, 0.1)])
-    # the target is there, its reference is not: look at the reference's candidate
-    assert [t[0] for t in _targets(no_ref, 0.6, cfg)] == [0.7]
 
 
 def test_viewpoints_surround_the_candidate_from_the_robot_side():

@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch
 
 from perception.capture import Capture, CaptureError, View
 from perception.instances import InstanceConfig
@@ -286,32 +285,3 @@ def test_a_capture_rig_with_its_own_calibrated_threshold_uses_it():
     r = loc.locate(wrist, "the blue bowl")
     if r.status == "not_found" and "presence" in r.message:
         assert "< 0.600" in r.message  # the message names the threshold it used
-
-
-def test_the_shipped_backbone_carries_the_wrist_rigs_candidate_rule():
-    """Fitted on training scenes through the wrist scan (benchmarks/fit_wrist_candidates.py)
-    and read back from the checkpoint; no rule for a fixed rig or an unnamed one."""
-    from perception.localizer import DEFAULT_BACKBONE_CKPT
-    from perception.presence import CandidateRule
-
-    blob = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu", weights_only=True)
-    cal = PresenceCalibration.from_checkpoint(blob)
-    rule = cal.candidate_rule_for("wrist")
-    assert isinstance(rule, CandidateRule) and 0.0 < rule.threshold < cal.threshold_for("wrist")
-    assert rule.min_views >= 2
-    assert cal.candidate_rule_for(None) is None and cal.candidate_rule_for("fixed") is None
-
-
-def test_an_absent_references_candidates_are_reported():
-    """The reference phrase is absent (no purple bottle: the scene's bottle is blue): the answer
-    is not found, and the reference's own instances, under the threshold, are listed in
-    ``references`` with no reference_index, for a moving camera to look at."""
-    from sim.world import World
-
-    with World() as w:
-        cap = w.capture(w.fixed_camera_names)
-    loc = Localizer.from_config(LocalizerConfig())
-    r = loc.locate(cap, "the red mug left of the purple bottle")
-    assert r.status == "not_found" and "reference" in r.message and r.reference_index is None
-    raw = loc.propose(cap, "purple bottle").instances
-    assert [tuple(c.center_m) for c in r.references] == [tuple(c.center_m) for c in raw]

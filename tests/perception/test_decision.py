@@ -7,16 +7,13 @@ import numpy as np
 from perception.decision import decide
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
-from perception.presence import CandidateRule
 from perception.result import AMBIGUOUS, FOUND, NOT_FOUND, Instance
 from perception.spatial.selection import SpatialConvention
 
 
-def _inst(center, extent, score, views=1) -> Instance:
+def _inst(center, extent, score) -> Instance:
     c = np.asarray(center, float)
-    members = tuple((v, 0) for v in range(views))
-    return Instance(c, c, np.asarray(extent, float), score, members, 100, (c,) * views,
-                    (score,) * views)  # fmt: skip
+    return Instance(c, c, np.asarray(extent, float), score, ((0, 0),), 100, (c,), (score,))
 
 
 BALLS = [
@@ -29,32 +26,13 @@ BALLS = [
 WORDS = ObjectWords({"object": {"ball": [], "mug": [], "plate": []}})
 
 
-def _decide(text, targets, refs=(), threshold=0.705, candidate_threshold=None, rule=None):
+def _decide(text, targets, refs=(), threshold=0.705, candidate_threshold=None):
     parse = understand(text, WORDS)
     refs = [list(refs)] if parse.relation is not None else []
     return decide(
         parse, list(targets), refs, targets[0].score if targets else 0.0,
-        threshold, "instance_consensus", SpatialConvention(), 0.1, candidate_threshold, rule,
+        threshold, "instance_consensus", SpatialConvention(), 0.1, candidate_threshold,
     )  # fmt: skip
-
-
-def test_a_moving_cameras_rule_keeps_a_weak_instance_several_views_found():
-    """The wrist rig's CandidateRule: under the presence threshold, an instance two views found
-    at consensus 0.5 is still a candidate ("the ball farthest from you" is the far one); a
-    one-view detection of the same score is not."""
-    near = _inst([0.50, 0.10, 0.03], [0.06] * 3, 0.95, views=3)
-    far = _inst([0.80, 0.10, 0.03], [0.06] * 3, 0.50, views=2)
-    rule = CandidateRule(threshold=0.43, min_views=2)
-    assert _decide("the ball farthest from you", [near, far], candidate_threshold=0.627).index == 0
-    d = _decide("the ball farthest from you", [near, far], candidate_threshold=0.627, rule=rule)
-    assert d.status == FOUND and d.index == 1
-    one_view = _inst([0.80, 0.10, 0.03], [0.06] * 3, 0.50, views=1)
-    d = _decide("the ball farthest from you", [near, one_view], candidate_threshold=0.627,
-                rule=rule)  # fmt: skip
-    assert d.index == 0
-    weaker = _inst([0.80, 0.10, 0.03], [0.06] * 3, 0.40, views=4)  # under the rule's threshold
-    assert _decide("the ball farthest from you", [near, weaker], candidate_threshold=0.627,
-                   rule=rule).index == 0  # fmt: skip
 
 
 def test_an_instance_below_the_presence_threshold_is_no_selection_candidate():

@@ -13,7 +13,6 @@ backbone's name, its weights and the pixel-embedding channels.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +20,8 @@ import torch
 
 from perception.backbones.base import SemanticBackbone
 from perception.modeling.world_pe import token_positions, unproject_depth
-from perception.training.cache import MAX_OBJECTS
-from perception.training.data import ShardStore, instance_pixel_counts
+from perception.training.cache import MAX_OBJECTS, finish_cache, store_scene
+from perception.training.data import ShardStore
 from perception.training.features import image_file, shared_file
 
 PROBE_PHRASE = "object"
@@ -101,23 +100,13 @@ def build_backbone_cache(
             p_world, valid = unproject_depth(depth, K, T)
             arrs["pix_pos"][i] = _cells(p_world.numpy(), (ph, pw)).astype(np.float16)
             arrs["pix_valid"][i] = _cells(valid.numpy(), (ph, pw))
-            arrs["T_world_cam"][i], arrs["K"][i] = s.T_world_cam, s.K
-            c = instance_pixel_counts(s.mask, len(s.objects.cls))
-            arrs["counts"][i, :, : c.shape[1]] = c
-            ob = s.objects
-            objects.append({"cls": list(ob.cls), "color": list(ob.color),
-                            "center_m": ob.center_m.tolist(), "size_m": ob.size_m.tolist(),
-                            "seed": s.seed})  # fmt: skip
+            objects.append(store_scene(arrs, i, s))
             i += 1
             bar.update(1)
         if i >= n_total:
             break
     bar.close()
-    for a in arrs.values():
-        a.flush()
-    (out / "objects.json").write_text(json.dumps(objects))
     meta = {"source": "backbone", "backbone": backbone.name, "weights": weights, "scenes": i,
             "views": V, "image_hw": [H, W], "grid_hw": [gh, gw], "pixel_hw": [ph, pw],
             "d_pix": int(o.pixel_embed.shape[1]), "d_model": int(o.memory.shape[-1])}  # fmt: skip
-    (out / "meta.json").write_text(json.dumps(meta))
-    return out
+    return finish_cache(out, arrs, objects, meta)

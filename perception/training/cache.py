@@ -109,30 +109,33 @@ def build_cache(
             )
             arrs["pix_pos"][i] = pw[:, 1::2, 1::2].half().numpy()
             arrs["pix_valid"][i] = pv[:, 1::2, 1::2].numpy()
-            arrs["T_world_cam"][i], arrs["K"][i] = s.T_world_cam, s.K
-            c = instance_pixel_counts(s.mask, len(s.objects.cls))
-            arrs["counts"][i, :, : c.shape[1]] = c
-            o = s.objects
-            objects.append(
-                {
-                    "cls": list(o.cls),
-                    "color": list(o.color),
-                    "center_m": o.center_m.tolist(),
-                    "size_m": o.size_m.tolist(),
-                    "seed": s.seed,
-                }
-            )
+            objects.append(store_scene(arrs, i, s))
             i += 1
             bar.update(1)
         if i >= n_total:
             break
     bar.close()
+    meta = {"backbone": str(backbone_path), "scenes": i, "views": V, "image_hw": [H, W]}
+    return finish_cache(out, arrs, objects, meta)
+
+
+def store_scene(arrs: dict, i: int, s) -> dict:
+    """Write scene s's poses, intrinsics and instance pixel counts into row i of a cache's
+    arrays; its objects' record for objects.json."""
+    arrs["T_world_cam"][i], arrs["K"][i] = s.T_world_cam, s.K
+    c = instance_pixel_counts(s.mask, len(s.objects.cls))
+    arrs["counts"][i, :, : c.shape[1]] = c
+    o = s.objects
+    return {"cls": list(o.cls), "color": list(o.color), "center_m": o.center_m.tolist(),
+            "size_m": o.size_m.tolist(), "seed": s.seed}  # fmt: skip
+
+
+def finish_cache(out: Path, arrs: dict, objects: list, meta: dict) -> Path:
+    """Flush the arrays, then objects.json and meta.json (written last: the cache is complete)."""
     for a in arrs.values():
         a.flush()
     (out / "objects.json").write_text(json.dumps(objects))
-    (out / "meta.json").write_text(
-        json.dumps({"backbone": str(backbone_path), "scenes": i, "views": V, "image_hw": [H, W]})
-    )
+    (out / "meta.json").write_text(json.dumps(meta))
     return out
 
 

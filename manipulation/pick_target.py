@@ -72,12 +72,14 @@ def grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
     by where the views happen to sample the sides (a box seen from four sides looks square to
     it), and the rectangle's centre is where the fingers must close even where the fused
     centroid leans toward the better-seen side. Stray points (a real depth camera's flying
-    pixels on the mask's edge) are dropped first: a rectangle spans every point."""
+    pixels on the mask's edge) are dropped first, sparse ones and those outside the robust
+    band: a rectangle spans every point."""
     if pts is None or len(pts) < 3:
         return None, None, None, None
     if class_hint in RIM_CLASSES:
         return pts, None, None if ext is None else tuple(float(v) for v in ext), None
-    xy = _without_stray_points(np.ascontiguousarray(pts[:, :2], dtype=np.float32))
+    dense = without_sparse_points(pts)  # for the footprint only: a neck's few points set the top
+    xy = _without_stray_points(np.ascontiguousarray(dense[:, :2], dtype=np.float32))
     (cx, cy), (w, h), angle = cv2.minAreaRect(xy)
     a = np.deg2rad(angle)
     axis = np.array([np.cos(a), np.sin(a)])
@@ -136,18 +138,46 @@ STRAY_PERCENTILE = 1.0  # the plan-view spread is read between these percentiles
 STRAY_TOLERANCE_M = 0.003  # ... grown by this much [m]: beyond it a point is a stray
 
 
+SPARSE_NEIGHBOURS = 8  # a point's sparseness: its mean distance to this many nearest points
+SPARSE_SIGMAS = 2.0  # ... more than this many standard deviations above the mean: a stray
+SPARSE_MAX_POINTS = 1500  # above this many points the test runs on an even subsample
+
+
+def without_sparse_points(pts: np.ndarray) -> np.ndarray:
+    """pts (N, 3) [m] less the sparse ones (a statistical outlier test): a depth camera's
+    flying pixels spread along the rays between an edge and the table, far from each other,
+    while a surface's points lie a pixel apart. Left alone below 30 points."""
+    P = np.asarray(pts, float)
+    if len(P) < 30:
+        return P
+    step = max(1, -(-len(P) // SPARSE_MAX_POINTS))
+    ref = P[::step]
+    k = min(SPARSE_NEIGHBOURS, len(ref) - 1)
+    d = np.linalg.norm(P[:, None, :] - ref[None, :, :], axis=-1)
+    near = np.partition(d, k, axis=1)[:, 1 : k + 1].mean(axis=1)  # column 0: itself (or 0)
+    return P[near <= near.mean() + SPARSE_SIGMAS * near.std()]
+
+
 def _without_stray_points(xy: np.ndarray) -> np.ndarray:
     """xy (N, 2) [m] less the points beyond the [1, 99] percentile band (plus 3 mm) along the
-    axes of their minimum-area rectangle. With exact depth nothing real lies there; a few
-    flying pixels 5 cm out would otherwise widen the grasp past the gripper's stroke."""
+    axes of their robust rectangle: the orientation, in 1 deg steps over 90 deg, whose band
+    has the smallest area. With exact depth nothing real lies beyond it; a few flying pixels
+    5 cm out would otherwise widen the grasp past the gripper's stroke. The orientation is not
+    the minimum-area rectangle's of all the points: two strays tilt that one by 6 deg, and a
+    band along a tilted axis keeps a long box's corners (13 mm of width on a 13 cm box)."""
     if len(xy) < 30:
         return xy
-    (cx, cy), _, angle = cv2.minAreaRect(xy)
-    a = np.deg2rad(angle)
-    axes = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-    proj = (xy - np.array([cx, cy], np.float32)) @ axes.T
-    lo, hi = np.percentile(proj, [STRAY_PERCENTILE, 100.0 - STRAY_PERCENTILE], axis=0)
-    keep = np.all((proj >= lo - STRAY_TOLERANCE_M) & (proj <= hi + STRAY_TOLERANCE_M), axis=1)
+    a = np.deg2rad(np.arange(90.0))
+    u = np.stack([np.cos(a), np.sin(a)])  # (2, 90): one axis per angle, the other is normal
+    pu = xy @ u
+    pv = xy @ np.stack([-u[1], u[0]])
+    q = (STRAY_PERCENTILE, 100.0 - STRAY_PERCENTILE)
+    lo_u, hi_u = np.percentile(pu, q, axis=0)
+    lo_v, hi_v = np.percentile(pv, q, axis=0)
+    k = int(np.argmin((hi_u - lo_u) * (hi_v - lo_v)))
+    t = STRAY_TOLERANCE_M
+    keep = (pu[:, k] >= lo_u[k] - t) & (pu[:, k] <= hi_u[k] + t)
+    keep &= (pv[:, k] >= lo_v[k] - t) & (pv[:, k] <= hi_v[k] + t)
     return np.ascontiguousarray(xy[keep])
 
 

@@ -23,6 +23,7 @@ from perception.competition import class_maps, compete
 from perception.decision import decide, locate_result
 from perception.geometry import build_provider
 from perception.geometry.base import SceneGeometry
+from perception.geometry.free_space import FREE_SPACE_TOL_M, without_free_space
 from perception.instances import InstanceConfig, build_instances
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
@@ -75,7 +76,10 @@ class LocalizerConfig:
     scenes, perception/training/README.md); class_competition: without a decoder, drop a
     candidate another trained class word explains better than its own by more than
     class_margin (perception/competition.py; off: at margin 0 it measured 2.5 points worse on
-    the wrist rig, absent targets better, true cans dropped, perception/training/README.md)."""
+    the wrist rig, absent targets better, true cans dropped, perception/training/README.md);
+    free_space_tol_m: depth points another view sees past by more than this [m] are dropped
+    before anything else reads the geometry (perception.geometry.free_space: a depth
+    camera's flying pixels, an arm that moved between wrist views); 0 keeps every point."""
 
     backbone: str = "sim"
     backbone_weights: str | None = None
@@ -93,6 +97,7 @@ class LocalizerConfig:
     class_competition: bool = False
     class_margin: float = 0.0
     convention: SpatialConvention = field(default_factory=SpatialConvention)
+    free_space_tol_m: float = FREE_SPACE_TOL_M
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -100,6 +105,8 @@ class LocalizerConfig:
             raise ValueError(f"LocalizerConfig.decoder {self.decoder!r}; allowed: gasa, none")
         if self.presence_threshold is not None and not 0.0 < self.presence_threshold < 1.0:
             raise ValueError("LocalizerConfig.presence_threshold must be in (0, 1) or None")
+        if not self.free_space_tol_m >= 0.0:
+            raise ValueError("LocalizerConfig.free_space_tol_m must be >= 0 [m]")
         if self.lexicon not in LEXICON_MODES:
             raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
@@ -209,7 +216,7 @@ class Localizer:
         if len(hw) != 1:
             raise CaptureError(f"all views must share one size; got {sorted(hw)}")
         t0 = time.perf_counter()
-        geo = self.geometry.estimate(capture)
+        geo = without_free_space(self.geometry.estimate(capture), self.config.free_space_tol_m)
         t1 = time.perf_counter()
         rgb = np.stack([v.rgb for v in capture.views])
         feats = self.backbone.encode_images(rgb)

@@ -38,6 +38,7 @@ from perception.backbones import build_backbone
 from perception.capture import Capture, View
 from perception.centroid import fit_support_plane
 from perception.geometry import PoseFreeConfig, PoseFreeProvider, build_provider
+from perception.geometry.free_space import without_free_space
 from perception.instances import build_instances
 from perception.language.parse import CommandParse
 from perception.localizer import CHECKPOINT_DIR, Localizer, LocalizerConfig
@@ -189,7 +190,7 @@ class GTMasksMode:
         if o.status != "found":
             return o
         cap = LocalizerMode._capture_for_geometry(self, obs.capture)
-        geo = self.provider.estimate(cap)
+        geo = without_free_space(self.provider.estimate(cap))  # as the Localizer reads it
         t1 = time.perf_counter()
         T = _frame_to_base(geo.frame, obs.capture)
         pts_w = np.nan_to_num(np.asarray(geo.points_world), nan=0.0)

@@ -1,6 +1,7 @@
 """The one PickTarget: grasp shape from an object's points (stray points dropped), the
 neighbours and the load, the frame mapping, and the keywords the planner gets."""
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -170,3 +171,35 @@ def test_a_neck_the_masks_missed_still_sets_the_palm_height():
     t = target_from_points(centroid, body, scene, class_hint="bottle")
     assert without.extent_m[2] < 0.16
     assert t.extent_m[2] == pytest.approx(0.23, abs=0.01)
+
+
+def test_a_box_seen_through_the_d435_model_fits_the_gripper():
+    """The 813 mask points of a 119 x 68 mm box (yaw 106 deg) as the sim's D435 sensor model
+    gave them on four 128 px views (`--shift noise`, episode r17000000-noise-0016, true
+    masks, before the free-space vote): 2% are flying pixels spread 1-12 cm off the box.
+    The rectangle of all the points, cut by a 1% band along its own axes, was 114 mm wide
+    (refused: over the 81 mm a 2F-85 takes); without the sparse points and with the band's
+    own orientation it is within a sensor's scatter of the box and under the limit."""
+    pts = np.load(Path(__file__).parent / "data" / "box_d435_points.npy").astype(float)
+    _, axis, ext, cxy = grasp_shape(pts, "box", None)
+    assert 0.0676 <= ext[1] < 0.081 and 0.119 <= ext[0] < 0.135
+    yaw = np.deg2rad(106.31)
+    assert abs(abs(axis @ [np.cos(yaw), np.sin(yaw)]) - 1) < 0.01
+    np.testing.assert_allclose(cxy, [0.6902, -0.1533], atol=0.006)
+
+
+def test_a_streak_of_flying_pixels_is_too_sparse_to_be_the_object():
+    """3% of the points fly off one long side, spread along the rays down to the table (more
+    than the 1% band can cut): each lies centimetres from the next, the box's points a few
+    millimetres apart, so they are dropped as sparse and the width stays the box's."""
+    size = np.array([0.12, 0.066, 0.06])
+    c = np.array([0.75, 0.1, 0.03])
+    pts = _box_points(c, size, 0.0, n=800, seed=5)
+    rng = np.random.default_rng(6)
+    s = rng.uniform(0.0, 1.0, 25)
+    streak = np.column_stack(
+        [c[0] + rng.uniform(-0.06, 0.06, 25), c[1] + 0.033 + 0.05 * s, 0.06 * (1.0 - s)]
+    )
+    _, _, ext, _ = grasp_shape(np.vstack([pts, streak]), "box", None)
+    assert ext[1] == pytest.approx(0.066, abs=0.003)
+    assert ext[2] == pytest.approx(0.06, abs=0.001)

@@ -90,7 +90,47 @@ def grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
     if circle is not None:  # the wall's arc, wherever the views happened to see it
         (cx, cy), r = circle
         length = width = 2.0 * r
-    return None, axis, (float(length), float(width), object_top_m(pts)), np.array([cx, cy], float)
+    top = object_top_m(pts)
+    c = np.array([cx, cy], float)
+    if class_hint in FLAT_CLASSES:  # where the side faces are, not where their noise reaches
+        c, length, width = flat_faces(dense, c, axis, length, width, top)
+    return None, axis, (float(length), float(width), top), c
+
+
+FLAT_CLASSES = ("box", "cube")  # flat vertical sides: the fingers close on two faces
+FACE_BAND = (0.2, 0.008)  # side points: above this share of the top, below the top by [m]
+FACE_INSET_M = 0.012  # ... away from the other faces' edges [m]
+FACE_DEPTH_M = 0.025  # ... and this close inside the rectangle's edge [m]
+FACE_MIN_POINTS = 8  # each face needs this many points ...
+FACE_BALANCE = 0.25  # ... and this share of its opposite face's
+
+
+def flat_faces(pts, center_xy, axis, length_m: float, width_m: float, top_m: float):
+    """(centre (2,), length, width) [m] of a flat-sided object from its points (N, 3) on its
+    side faces, given its rectangle (centre, unit axis along the length, extents). A face's
+    points lie on a plane, so the median of their distances along its normal is where it
+    stands; a rectangle spans their noise instead (a depth camera's error along the rays, a
+    few millimetres at a metre, widened a 68 mm box by 6-10 mm on the D435 model). Side points:
+    below the top face, above the table's edge pixels, inset from the faces across and near
+    the rectangle's edge; each axis is corrected only where both of its faces hold enough
+    points (FACE_MIN_POINTS, and FACE_BALANCE of the other's), and never widened."""
+    u = np.asarray(axis, float)
+    frame = np.stack([u, np.array([-u[1], u[0]])])  # rows: along the length, across
+    q = (np.asarray(pts, float)[:, :2] - center_xy) @ frame.T
+    z = np.asarray(pts, float)[:, 2]
+    side = (z > FACE_BAND[0] * top_m) & (z < top_m - FACE_BAND[1])
+    half = [0.5 * length_m, 0.5 * width_m]
+    c = np.zeros(2)
+    for k in (0, 1):
+        inner = side & (np.abs(q[:, 1 - k]) < half[1 - k] - FACE_INSET_M)
+        inner &= np.abs(q[:, k]) > half[k] - FACE_DEPTH_M
+        hi, lo = q[inner & (q[:, k] > 0), k], q[inner & (q[:, k] < 0), k]
+        if min(len(hi), len(lo)) < max(FACE_MIN_POINTS, FACE_BALANCE * max(len(hi), len(lo))):
+            continue  # a face unseen: what lies there is the other faces' scatter
+        a, b = float(np.median(lo)), float(np.median(hi))
+        if b - a < 2.0 * half[k]:
+            half[k], c[k] = 0.5 * (b - a), 0.5 * (a + b)
+    return center_xy + c @ frame, 2.0 * half[0], 2.0 * half[1]
 
 
 ROUND_RMS_M, ROUND_RMS_FRACTION = 0.004, 0.15  # a round footprint's points: this close [m, x r]

@@ -179,10 +179,11 @@ def test_a_box_seen_through_the_d435_model_fits_the_gripper():
     masks, before the free-space vote): 2% are flying pixels spread 1-12 cm off the box.
     The rectangle of all the points, cut by a 1% band along its own axes, was 114 mm wide
     (refused: over the 81 mm a 2F-85 takes); without the sparse points and with the band's
-    own orientation it is within a sensor's scatter of the box and under the limit."""
+    own orientation, its side faces' medians give the box's own width."""
     pts = np.load(Path(__file__).parent / "data" / "box_d435_points.npy").astype(float)
     _, axis, ext, cxy = grasp_shape(pts, "box", None)
-    assert 0.0676 <= ext[1] < 0.081 and 0.119 <= ext[0] < 0.135
+    assert ext[1] == pytest.approx(0.0676, abs=0.003) and ext[1] < 0.081
+    assert ext[0] == pytest.approx(0.1193, abs=0.004)
     yaw = np.deg2rad(106.31)
     assert abs(abs(axis @ [np.cos(yaw), np.sin(yaw)]) - 1) < 0.01
     np.testing.assert_allclose(cxy, [0.6902, -0.1533], atol=0.006)
@@ -203,3 +204,30 @@ def test_a_streak_of_flying_pixels_is_too_sparse_to_be_the_object():
     _, _, ext, _ = grasp_shape(np.vstack([pts, streak]), "box", None)
     assert ext[1] == pytest.approx(0.066, abs=0.003)
     assert ext[2] == pytest.approx(0.06, abs=0.001)
+
+
+def test_a_flat_sided_box_is_as_wide_as_its_faces_not_their_noise():
+    """A depth camera scatters a box's points by a few millimetres along its rays: the
+    rectangle spans the scatter (8-10 mm too wide at 4 mm), the side faces' medians do not.
+    A mug, not flat-sided, keeps its rectangle; a face the views missed leaves its axis alone."""
+    size = np.array([0.12, 0.068, 0.06])
+    c = np.array([0.7, -0.1, 0.03])
+    yaw = np.deg2rad(20.0)
+    rng = np.random.default_rng(7)
+    u = rng.uniform(-0.5, 0.5, (2000, 3)) * size
+    face = rng.integers(0, 5, 2000)  # 0: top, 1-2: the long faces, 3-4: the ends
+    u[face == 0, 2] = 0.5 * size[2]
+    u[face == 1, 1], u[face == 2, 1] = 0.5 * size[1], -0.5 * size[1]
+    u[face == 3, 0], u[face == 4, 0] = 0.5 * size[0], -0.5 * size[0]
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    pts = u @ R.T + c
+    noisy = pts + rng.normal(0.0, 0.004, pts.shape) * [1.0, 1.0, 0.3]
+    _, _, rect, _ = grasp_shape(noisy, "mug", None)
+    _, axis, ext, cxy = grasp_shape(noisy, "box", None)
+    assert rect[1] > 0.068 + 0.004  # what the rectangle gives
+    assert ext[1] == pytest.approx(0.068, abs=0.0015) and ext[0] == pytest.approx(0.12, abs=0.002)
+    np.testing.assert_allclose(cxy, c[:2], atol=0.0015)
+    assert abs(abs(axis @ [np.cos(yaw), np.sin(yaw)]) - 1) < 2e-3
+    across = (noisy[:, :2] - c[:2]) @ [-np.sin(yaw), np.cos(yaw)]
+    hidden = noisy[~((across < -0.02) & (noisy[:, 2] < 0.05))]  # one long face unseen
+    assert grasp_shape(hidden, "box", None)[2][1] == grasp_shape(hidden, "mug", None)[2][1]

@@ -42,6 +42,7 @@ from perception.proposals import Proposal, merge_proposals, split_components, sp
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
+from perception.upright import turn_back, turn_images, upright_turns
 from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
 
 if TYPE_CHECKING:
@@ -79,7 +80,10 @@ class LocalizerConfig:
     the wrist rig, absent targets better, true cans dropped, perception/training/README.md);
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
-    camera's flying pixels, an arm that moved between wrist views); 0 keeps every point."""
+    camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
+    upright: each view is encoded turned by quarter turns so that the support plane's down
+    points down its image, and the backbone's outputs turned back (perception/upright.py: a
+    wrist camera's roll put views on their side or upside down)."""
 
     backbone: str = "sim"
     backbone_weights: str | None = None
@@ -98,6 +102,7 @@ class LocalizerConfig:
     class_margin: float = 0.0
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
+    upright: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -127,6 +132,7 @@ class _CaptureState:
     pixel_valid: torch.Tensor | None = None  # (N, H, W) bool
     timings_s: dict = field(default_factory=dict)
     class_maps: dict | None = None  # trained class word -> (N, H, W) its probability
+    turns: tuple[int, ...] = ()  # per view, the quarter turns it was encoded at (upright)
 
 
 class Localizer:
@@ -217,15 +223,19 @@ class Localizer:
             raise CaptureError(f"all views must share one size; got {sorted(hw)}")
         t0 = time.perf_counter()
         geo = without_free_space(self.geometry.estimate(capture), self.config.free_space_tol_m)
-        t1 = time.perf_counter()
-        rgb = np.stack([v.rgb for v in capture.views])
-        feats = self.backbone.encode_images(rgb)
-        t2 = time.perf_counter()
         pts = geo.points_world[geo.valid]
         rng = np.random.default_rng(self.config.seed)
         sub = pts[rng.choice(len(pts), min(len(pts), 6000), replace=False)] if len(pts) else pts
         plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
+        turns = (0,) * geo.n_views
+        if self.config.upright and plane is not None:
+            turns = upright_turns(geo.T_world_cam, plane.normal, geo.hw)
+        t1 = time.perf_counter()
+        rgb = np.stack([v.rgb for v in capture.views])
+        feats = self.backbone.encode_images(turn_images(rgb, turns))
+        t2 = time.perf_counter()
         state = _CaptureState(key, geo, feats, plane, np.nan_to_num(geo.points_world, nan=0.0))
+        state.turns = turns
         if self.decoder is not None:
             depth = torch.from_numpy(np.nan_to_num(geo.depth_m, nan=0.0)).float()[None]
             K = torch.from_numpy(geo.K).float()[None]
@@ -259,7 +269,8 @@ class Localizer:
         t0 = time.perf_counter()
         phrase = self.rewrite(phrase).phrase if rewrite else phrase
         text = self.backbone.encode_text(phrase).select(0)
-        out = self.backbone.condition(state.image_feats, text)
+        out = turn_back(self.backbone.condition(state.image_feats, text), state.turns,
+                        state.image_feats.grid_hw)  # fmt: skip
         t1 = time.perf_counter()
         H, W = state.geometry.hw
         with torch.inference_mode():
@@ -412,8 +423,9 @@ class Localizer:
             t0 = time.perf_counter()
             if state.class_maps is None:
                 state.class_maps = class_maps(
-                    self.backbone, state.image_feats, self.words.classes, state.geometry.hw
-                )
+                    self.backbone, state.image_feats, self.words.classes, state.geometry.hw,
+                    state.turns,
+                )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
             prop = compete(prop, state.class_maps, phrase.head,
                            self.config.instances.mask_threshold, self.config.class_margin,

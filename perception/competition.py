@@ -18,7 +18,7 @@ import numpy as np
 
 from perception.proposals import Proposal
 from perception.result import Instance
-from perception.upright import turn_back
+from perception.upright import Layout, turn_back
 
 
 def instance_class_scores(
@@ -64,17 +64,18 @@ def keep_by_class(
 
 
 def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
-               turns: tuple[int, ...] = ()) -> dict[str, np.ndarray]:  # fmt: skip
+               layout: Layout | None = None) -> dict[str, np.ndarray]:  # fmt: skip
     """Each class word alone (with the phrase's colour the maps measured worse, perception/
     training/README.md) -> its probability (N, H, W) on the capture's cached image features
-    (encoded at ``turns``, perception.upright: turned back here)."""
+    (encoded at ``layout``, perception.upright: turned back here)."""
     import torch
     import torch.nn.functional as F
 
     maps = {}
     for c in classes:
         out = backbone.condition(image_feats, backbone.encode_text(c).select(0))
-        out = turn_back(out, turns, image_feats.grid_hw)
+        if layout is not None:
+            out = turn_back(out, layout, image_feats.grid_hw)
         with torch.inference_mode():
             up = F.interpolate(out.mask_logits[:, None].float(), size=hw, mode="bilinear")
             maps[c] = torch.sigmoid(up[:, 0]).numpy()

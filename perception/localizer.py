@@ -42,7 +42,7 @@ from perception.proposals import Proposal, merge_proposals, split_components, sp
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
-from perception.upright import turn_back, turn_images, upright_turns
+from perception.upright import Layout, crop_grid, plan_layout, turn_back, turn_images, upright_turns
 from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
 
 if TYPE_CHECKING:
@@ -132,7 +132,12 @@ class _CaptureState:
     pixel_valid: torch.Tensor | None = None  # (N, H, W) bool
     timings_s: dict = field(default_factory=dict)
     class_maps: dict | None = None  # trained class word -> (N, H, W) its probability
-    turns: tuple[int, ...] = ()  # per view, the quarter turns it was encoded at (upright)
+    layout: Layout | None = None  # how the views were turned for the backbone (upright)
+
+    @property
+    def turns(self) -> tuple[int, ...]:
+        """Per view, the quarter turns it was encoded at."""
+        return () if self.layout is None else self.layout.turns
 
 
 class Localizer:
@@ -229,18 +234,19 @@ class Localizer:
         plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
         turns = (0,) * geo.n_views
         if self.config.upright and plane is not None:
-            turns = upright_turns(geo.T_world_cam, plane.normal, geo.hw)
+            turns = upright_turns(geo.T_world_cam, plane.normal)
+        layout = plan_layout(turns, geo.hw)
         t1 = time.perf_counter()
         rgb = np.stack([v.rgb for v in capture.views])
-        feats = self.backbone.encode_images(turn_images(rgb, turns))
+        feats = self.backbone.encode_images(turn_images(rgb, layout))
         t2 = time.perf_counter()
         state = _CaptureState(key, geo, feats, plane, np.nan_to_num(geo.points_world, nan=0.0))
-        state.turns = turns
+        state.layout = layout
         if self.decoder is not None:
             depth = torch.from_numpy(np.nan_to_num(geo.depth_m, nan=0.0)).float()[None]
             K = torch.from_numpy(geo.K).float()[None]
             T = torch.from_numpy(geo.T_world_cam).float()[None]
-            pos, ok = token_positions(depth, K, T, feats.grid_hw)
+            pos, ok = token_positions(depth, K, T, crop_grid(feats.grid_hw, layout))
             state.positions, state.position_valid = pos, ok
             # full-resolution points for decoders with positional pixel channels
             state.pixel_points = torch.from_numpy(state.points_m)
@@ -269,7 +275,7 @@ class Localizer:
         t0 = time.perf_counter()
         phrase = self.rewrite(phrase).phrase if rewrite else phrase
         text = self.backbone.encode_text(phrase).select(0)
-        out = turn_back(self.backbone.condition(state.image_feats, text), state.turns,
+        out = turn_back(self.backbone.condition(state.image_feats, text), state.layout,
                         state.image_feats.grid_hw)  # fmt: skip
         t1 = time.perf_counter()
         H, W = state.geometry.hw
@@ -424,7 +430,7 @@ class Localizer:
             if state.class_maps is None:
                 state.class_maps = class_maps(
                     self.backbone, state.image_feats, self.words.classes, state.geometry.hw,
-                    state.turns,
+                    state.layout,
                 )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
             prop = compete(prop, state.class_maps, phrase.head,

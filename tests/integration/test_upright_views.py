@@ -67,3 +67,29 @@ def test_views_on_their_side_find_the_same_object(capture, phrase):
     for m, r, k in zip(a.masks, b.masks, turns, strict=True):  # masks in each view's pixels
         want = np.rot90(m, k)
         assert (want & r).sum() >= 0.9 * max(1, (want | r).sum())
+
+
+def _crop_rows(v: View, r0: int, r1: int) -> View:
+    """The view's rows r0:r1 (a 4:3 camera out of a square one)."""
+    K = np.asarray(v.K, float).copy()
+    K[1, 2] -= r0
+    depth = None if v.depth_m is None else np.ascontiguousarray(v.depth_m[r0:r1])
+    return View(v.name, np.ascontiguousarray(v.rgb[r0:r1]), depth, K, v.T_world_cam)
+
+
+def test_rolled_four_by_three_views_are_padded_and_turned(capture):
+    """Landscape views of cameras rolled by a quarter turn: padded to a square, turned, and
+    the answers cropped back; the rolled cameras find what upright 4:3 cameras find."""
+    cap, _ = capture
+    up = Capture(tuple(_crop_rows(v, 16, 112) for v in cap.views), cap.frame, dict(cap.meta))
+    turns = (1, 3, 1, 3)
+    views = [_crop_rows(_turned_view(v, k), 16, 112) for v, k in zip(cap.views, turns, strict=True)]
+    rolled = Capture(tuple(views), cap.frame, dict(cap.meta))
+    loc = Localizer.from_config(LocalizerConfig())
+    for phrase in ("the bowl", "the red mug"):
+        a, b = loc.locate(up, phrase), loc.locate(rolled, phrase)
+        assert a.status == b.status == "found", (phrase, a.message, b.message)
+        assert np.linalg.norm(np.asarray(a.centroid_m) - np.asarray(b.centroid_m)) < 0.005
+        assert b.masks.shape == (4, 96, 128)
+    state = loc.set_capture(rolled)
+    assert state.turns == (3, 1, 3, 1) and state.layout.pad == (16, 16, 0, 0)

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 import torch
 
-from perception.upright import _turned, turn_back, turn_images, upright_turns
+from perception.upright import (
+    Layout,
+    _turned,
+    crop_grid,
+    plan_layout,
+    turn_back,
+    turn_images,
+    upright_turns,
+)
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -20,6 +28,8 @@ class _Out:
     memory: torch.Tensor
     pixel_embed: torch.Tensor
     mask_logits: torch.Tensor | None
+    grid_hw: tuple[int, int] = (0, 0)
+    image_hw: tuple[int, int] = (0, 0)
 
 
 def _look(eye, target, roll_deg: float = 0.0) -> np.ndarray:
@@ -55,7 +65,7 @@ def _rot90_pixel(uv, k, hw):
 def test_a_rolled_camera_is_turned_so_that_higher_points_are_higher_in_the_image(roll):
     K = np.array([[100.0, 0, 63.5], [0, 100.0, 63.5], [0, 0, 1]])
     T = _look(np.array([0.3, 0.1, 0.6]), [0.7, 0.0, 0.0], roll)
-    (k,) = upright_turns(T[None], UP, (128, 128))
+    (k,) = upright_turns(T[None], UP)
     low, high = [0.7, 0.0, 0.0], [0.7, 0.0, 0.2]
     a = _rot90_pixel(_pixel(T, K, low), k, (128, 128))
     b = _rot90_pixel(_pixel(T, K, high), k, (128, 128))
@@ -63,13 +73,32 @@ def test_a_rolled_camera_is_turned_so_that_higher_points_are_higher_in_the_image
     assert k == {0.0: 0, 90.0: 3, 180.0: 2, 270.0: 1}[roll]  # a quarter turn undoes a roll
 
 
-def test_straight_down_and_non_square_views():
+def test_straight_down_views_and_the_supports_side():
     down = _look(np.array([0.6, 0.0, 0.7]), [0.6001, 0.0, 0.0], 90.0)
     side = _look(np.array([0.3, 0.1, 0.6]), [0.7, 0.0, 0.0], 90.0)
-    assert upright_turns(down[None], UP, (128, 128)) == (0,)  # no down in its image
-    assert upright_turns(side[None], UP, (96, 128))[0] in (0, 2)  # a quarter turn: W x H
-    assert upright_turns(side[None], UP, (128, 128)) == (3,)
-    assert upright_turns(side[None], -UP, (128, 128)) == (1,)  # the support's side decides
+    assert upright_turns(down[None], UP) == (0,)  # no down in its image
+    assert upright_turns(side[None], UP) == (3,)
+    assert upright_turns(side[None], -UP) == (1,)  # the support's side decides
+
+
+def test_non_square_views_are_padded_to_a_square_for_a_quarter_turn():
+    assert plan_layout((0, 2), (96, 128)) == Layout((0, 2), (96, 128))  # half turns fit
+    lay = plan_layout((0, 1), (96, 128))
+    assert lay.pad == (16, 16, 0, 0) and lay.padded_hw == (128, 128)
+    assert crop_grid((16, 16), lay) == (12, 16) and crop_grid((64, 64), lay) == (48, 64)
+    odd = plan_layout((1, 3), (90, 128))  # 38 px do not pad in 16 px steps: half turns
+    assert odd.turns == (2, 0) and odd.pad == (0, 0, 0, 0)
+    rgb = np.random.default_rng(1).integers(0, 255, (2, 96, 128, 3), dtype=np.uint8)
+    seen = turn_images(rgb, lay)
+    assert seen.shape == (2, 128, 128, 3) and (seen[0, :16] == 127).all()
+    assert np.array_equal(seen[1], np.rot90(np.pad(rgb[1], ((16, 16), (0, 0), (0, 0)),
+                                                   constant_values=127), 1))  # fmt: skip
+    x = torch.from_numpy(seen.astype(np.float32))
+    back = turn_back(_Out(x.reshape(2, -1, 3), x.permute(0, 3, 1, 2), x[..., 0]), lay, (128, 128))
+    want = torch.from_numpy(rgb.astype(np.float32))
+    assert torch.equal(back.pixel_embed, want.permute(0, 3, 1, 2))
+    assert torch.equal(back.memory, want.reshape(2, -1, 3)) and back.grid_hw == (96, 128)
+    assert back.image_hw == (96, 128) and torch.equal(back.mask_logits, want[..., 0])
 
 
 def test_turned_directions_follow_np_rot90():
@@ -84,13 +113,14 @@ def test_turn_back_restores_each_views_pixels():
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 255, (3, 8, 8, 3), dtype=np.uint8)
     turns = (0, 1, 3)
-    seen = turn_images(rgb, turns)
+    lay = Layout(turns, (8, 8))
+    seen = turn_images(rgb, lay)
     assert np.array_equal(seen[1], np.rot90(rgb[1], 1)) and np.array_equal(seen[0], rgb[0])
     x = torch.from_numpy(seen.astype(np.float32))  # a "backbone" whose outputs are its input
     out = _Out(x.reshape(3, 64, 3), x.permute(0, 3, 1, 2), x[..., 0])
-    back = turn_back(out, turns, grid_hw=(8, 8))
+    back = turn_back(out, lay, grid_hw=(8, 8))
     want = torch.from_numpy(rgb.astype(np.float32))
     assert torch.equal(back.memory, want.reshape(3, 64, 3))
     assert torch.equal(back.pixel_embed, want.permute(0, 3, 1, 2))
     assert torch.equal(back.mask_logits, want[..., 0])
-    assert turn_back(out, (0, 0, 0), (8, 8)) is out
+    assert turn_back(out, Layout((0, 0, 0), (8, 8)), (8, 8)) is out

@@ -181,14 +181,17 @@ STRAY_TOLERANCE_M = 0.003  # ... grown by this much [m]: beyond it a point is a 
 SPARSE_NEIGHBOURS = 8  # a point's sparseness: its mean distance to this many nearest points
 SPARSE_SIGMAS = 2.0  # ... more than this many standard deviations above the mean: a stray
 SPARSE_MAX_POINTS = 1500  # above this many points the test runs on an even subsample
+SPARSE_MIN_POINTS = 200  # ... and below this many it does not run
 
 
 def without_sparse_points(pts: np.ndarray) -> np.ndarray:
     """pts (N, 3) [m] less the sparse ones (a statistical outlier test): a depth camera's
     flying pixels spread along the rays between an edge and the table, far from each other,
-    while a surface's points lie a pixel apart. Left alone below 30 points."""
+    while a surface's points lie a pixel apart. Left alone below SPARSE_MIN_POINTS: a few
+    views' handful of points has no density to judge by (a 5 cm cube in two 96 px views lost
+    an edge and its grasp closed onto it)."""
     P = np.asarray(pts, float)
-    if len(P) < 30:
+    if len(P) < SPARSE_MIN_POINTS:
         return P
     step = max(1, -(-len(P) // SPARSE_MAX_POINTS))
     ref = P[::step]

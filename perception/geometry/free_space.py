@@ -25,34 +25,34 @@ from perception.geometry.base import SceneGeometry
 FREE_SPACE_TOL_M = 0.015  # a view must see this much [m] past a point to vote it out
 
 
-def nearest_range(points: np.ndarray, valid: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
-    """(H, W) [m]: the smallest distance from the camera to a valid surface point in each
-    pixel's 3x3 neighbourhood (points (H, W, 3) in T_world_cam's frame). Invalid pixels count
-    as range 0; the neighbourhood keeps a point near a silhouette edge from being voted out by
-    a pixel that just misses the object."""
-    rng = np.linalg.norm(points - T_world_cam[:3, 3], axis=-1)
-    rng = np.where(valid & np.isfinite(rng), rng, 0.0).astype(np.float32)
+def ranges(points: np.ndarray, valid: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+    """(N, H, W) float32 [m]: each valid pixel's distance from its camera, 0 where invalid
+    (points (N, H, W, 3) in T_world_cam's (N, 4, 4) frame)."""
+    rng = np.linalg.norm(points - T_world_cam[:, None, None, :3, 3], axis=-1)
+    return np.where(valid & np.isfinite(rng), rng, 0.0).astype(np.float32)
+
+
+def nearest_range(rng: np.ndarray) -> np.ndarray:
+    """(H, W) [m]: the smallest of one view's ranges (H, W) (``ranges``) in each pixel's 3x3
+    neighbourhood. Invalid pixels count as range 0; the neighbourhood keeps a point near a
+    silhouette edge from being voted out by a pixel that just misses the object."""
     return cv2.erode(rng, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
 
 
-def depth_edges(
-    points: np.ndarray, valid: np.ndarray, T_world_cam: np.ndarray, tol_m: float
-) -> np.ndarray:
+def depth_edges(rng: np.ndarray, valid: np.ndarray, tol_m: float) -> np.ndarray:
     """(N, H, W) bool: pixels at or next to a depth discontinuity, where flying pixels lie: the
-    range from the camera bends by more than tol_m [m] across a pixel (second difference along
-    a row or a column; a slanted flat surface, whose range changes steadily, does not bend),
-    or a neighbour has no depth; grown by one pixel. Only these are put to the vote, so a
-    surface's own noise away from its edges is never tested."""
+    range from the camera (rng (N, H, W), ``ranges``) bends by more than tol_m [m] across a
+    pixel (second difference along a row or a column; a slanted flat surface, whose range
+    changes steadily, does not bend), or a neighbour has no depth; grown by one pixel. Only
+    these are put to the vote, so a surface's own noise away from its edges is never tested."""
     out = np.zeros(valid.shape, bool)
     k = np.ones((3, 3), np.uint8)
     for v in range(len(valid)):
-        rng = np.linalg.norm(points[v] - T_world_cam[v][:3, 3], axis=-1).astype(np.float32)
-        ok = valid[v] & np.isfinite(rng)
-        r = np.where(ok, rng, 0.0)
+        r = rng[v]
         bend = np.zeros(r.shape, bool)
         bend[1:-1, :] |= np.abs(r[:-2, :] + r[2:, :] - 2.0 * r[1:-1, :]) > tol_m
         bend[:, 1:-1] |= np.abs(r[:, :-2] + r[:, 2:] - 2.0 * r[:, 1:-1]) > tol_m
-        out[v] = ok & cv2.dilate(bend.astype(np.uint8), k).astype(bool)
+        out[v] = valid[v] & cv2.dilate(bend.astype(np.uint8), k).astype(bool)
     return out
 
 
@@ -70,12 +70,13 @@ def seen_through(
     out = np.zeros((N, H, W), bool)
     if N < 2 or tol_m <= 0:
         return out
-    view, rows, cols = np.nonzero(valid & depth_edges(points, valid, T_world_cam, tol_m))
+    rng_all = ranges(points, valid, T_world_cam)
+    view, rows, cols = np.nonzero(valid & depth_edges(rng_all, valid, tol_m))
     p = points[view, rows, cols].astype(np.float32)
     through = np.zeros(len(p), np.int16)
     seen = np.zeros(len(p), np.int16)
     for b in range(N):
-        near = nearest_range(points[b], valid[b], T_world_cam[b])
+        near = nearest_range(rng_all[b])
         other = np.flatnonzero(view != b)
         R = T_world_cam[b][:3, :3].astype(np.float32)
         t = T_world_cam[b][:3, 3].astype(np.float32)

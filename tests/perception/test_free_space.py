@@ -7,6 +7,7 @@ import numpy as np
 from perception.geometry.base import SceneGeometry, ViewQuality
 from perception.geometry.free_space import (
     depth_edges,
+    ranges,
     seen_through,
     without_free_space,
 )
@@ -92,10 +93,10 @@ def test_depth_edges_mark_steps_not_slopes():
     pts, valid, Ks, Ts = _rig((0.0,))
     slope = pts.copy()
     slope[0, :, :, 2] += np.linspace(0.0, 0.6, W)[None, :]  # a surface leaning away
-    assert not depth_edges(slope, valid, Ts, 0.015).any()
+    assert not depth_edges(ranges(slope, valid, Ts), valid, 0.015).any()
     step = pts.copy()
     step[0, :, 30:] *= 1.3
-    e = depth_edges(step, valid, Ts, 0.015)[0]
+    e = depth_edges(ranges(step, valid, Ts), valid, 0.015)[0]
     assert e[:, 29:31].all() and not e[:, :27].any() and not e[:, 33:].any()
 
 

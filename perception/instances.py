@@ -24,6 +24,11 @@ class InstanceConfig:
     mask_threshold: pixel probability threshold; merge_radius_m: masks whose 3D centroids are
     closer than this are one object [m]; min_pixels: smaller masks are noise;
     duplicate_iou: two queries of one view with masks overlapping this much are one proposal;
+    duplicate_cover: also when this share of either mask lies inside the other (a decoder's
+    partial mask of an object beside its whole mask: since an instance takes one mask per
+    view, the partial would become a second instance of the same object: measured on val
+    scenes, 14% of the shipped decoder's answers were "ambiguous" without it, 4% with it); the
+    backbone's proposals are disjoint pieces of one mask, which it never touches; 1 disables;
     touch_m / touch_fraction: masks from different views are also one object when at least
     this fraction of one's 3D points lie within touch_m of the other's (a large object's
     visible skins differ by more than merge_radius_m from view to view, but share its top and
@@ -45,6 +50,7 @@ class InstanceConfig:
     merge_radius_m: float = 0.05
     min_pixels: int = 6
     duplicate_iou: float = 0.5
+    duplicate_cover: float = 0.8
     touch_m: float = 0.01
     touch_fraction: float = 0.1
     min_relative_score: float = 0.5
@@ -54,7 +60,8 @@ class InstanceConfig:
     split_queries: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("score_threshold", "mask_threshold", "duplicate_iou", "min_relative_score"):
+        for name in ("score_threshold", "mask_threshold", "duplicate_iou", "duplicate_cover",
+                     "min_relative_score"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
         if self.depth_gap_m < 0 or self.consistency_tol_m < 0:
@@ -141,13 +148,7 @@ def build_instances(
             mask = (probs[v, q] > config.mask_threshold) & valid[v]
             if mask.sum() < config.min_pixels:
                 continue
-            dup = False
-            for k in kept:
-                inter = np.logical_and(k.mask, mask).sum()
-                if inter / max(1, np.logical_or(k.mask, mask).sum()) > config.duplicate_iou:
-                    dup = True
-                    break
-            if dup:
+            if any(_duplicate(k.mask, mask, config) for k in kept):
                 continue
             pts = points[v][mask]
             sub = pts[:: max(1, len(pts) // 400)]
@@ -219,6 +220,14 @@ def build_instances(
     if out:
         out = [i for i in out if i.score >= config.min_relative_score * out[0].score]
     return out
+
+
+def _duplicate(a: np.ndarray, b: np.ndarray, config: InstanceConfig) -> bool:
+    """Whether two masks of one view are one proposal (IoU, or one mostly inside the other)."""
+    inter = np.logical_and(a, b).sum()
+    if inter / max(1, np.logical_or(a, b).sum()) > config.duplicate_iou:
+        return True
+    return config.duplicate_cover < 1.0 and inter > config.duplicate_cover * min(a.sum(), b.sum())
 
 
 def _make_consistent(group, probs, points, valid, K, T_world_cam, config) -> None:

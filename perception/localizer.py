@@ -295,9 +295,10 @@ class Localizer:
                     position_encoding=state.position_encoding,
                 )
                 logits = dec.mask_logits[0]  # (N, Q, h, w)
-                presence = decoder_presence(
-                    self.calibration, dec.presence_logit[0], dec.scores[0], out
-                )
+                if not self._reads_instances:
+                    presence = decoder_presence(
+                        self.calibration, dec.presence_logit[0], dec.scores[0], out
+                    )
                 scores = torch.sigmoid(dec.scores[0])
             probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
         probs = model_probs = probs.numpy()
@@ -327,12 +328,19 @@ class Localizer:
             np.asarray(geo.K),
             np.asarray(geo.T_world_cam),
         )
-        if self.decoder is None:
+        if self.decoder is None or self._reads_instances:
             presence = backbone_presence(self.calibration, out, inst)
         t3 = time.perf_counter()
         for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + dt
         return Proposal(inst, presence, probs, model_probs)
+
+    @property
+    def _reads_instances(self) -> bool:
+        """Presence is read from the 3D instances (the instance-consensus rule), not from a
+        part's outputs: the backbone's rule, or a decoder calibrated through the Localizer."""
+        cal = self.calibration
+        return cal is not None and cal.rule == INSTANCE_CONSENSUS
 
     @property
     def calibration(self) -> PresenceCalibration | None:

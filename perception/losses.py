@@ -53,16 +53,18 @@ def align_loss(
     alpha: float = 0.5,
     tau: float = 2.0,
     gamma: float = 2.0,
+    rank: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """IoU-aware focal loss on query confidences with the rank-aware soft target
     t = exp(-r / tau) * p^alpha * u^(1 - alpha), p = sigmoid(score) (detached in t), u = IoU,
-    r = 0-based rank of the query by IoU (best = 0). Loss
+    r = 0-based rank of the query by IoU (best = 0), or the given ``rank``. Loss
     -t (1 - p)^gamma log p - (1 - t) p^gamma log(1 - p), mean over queries.
-    score_logits, iou: (M, Q)."""
+    score_logits, iou, rank: (M, Q)."""
     p = score_logits.sigmoid()
-    order = iou.argsort(dim=-1, descending=True)
-    rank = torch.empty_like(order)
-    rank.scatter_(-1, order, torch.arange(iou.shape[-1], device=iou.device).expand_as(order))
+    if rank is None:
+        order = iou.argsort(dim=-1, descending=True)
+        rank = torch.empty_like(order)
+        rank.scatter_(-1, order, torch.arange(iou.shape[-1], device=iou.device).expand_as(order))
     t = torch.exp(-rank.to(p.dtype) / tau) * p.detach() ** alpha * iou.clamp_min(0) ** (1 - alpha)
     log_p = F.logsigmoid(score_logits)
     log_1mp = F.logsigmoid(-score_logits)

@@ -1,5 +1,6 @@
-"""Presence calibration of the Localizer without a decoder (the shipped default), on TRAINING
-scenes (never the validation split), through the Localizer itself.
+"""Presence calibration of the Localizer, on TRAINING scenes (never the validation split), through
+the Localizer itself: without a decoder (the shipped default), or with a GASA decoder, whose
+3D instances' consensus then gates presence and spatial candidates as the backbone's do.
 
 Captures: every scene's 4 rig views, and its 4 free viewpoints (datagen's random cameras,
 closer and narrower, as a wrist camera sees), so the rule holds for fixed and moving cameras
@@ -16,6 +17,7 @@ shipped backbone checkpoint.
 
 from __future__ import annotations
 
+import dataclasses
 from itertools import islice
 
 import numpy as np
@@ -34,7 +36,7 @@ LOCALIZER_RULES = ("mask_max", INSTANCE_CONSENSUS)
 
 
 def localizer_presence_values(loc, capture, phrase: str) -> dict[str, float]:
-    """Every rule's value for one phrase on one capture (``loc``: a Localizer, no decoder)."""
+    """Every rule's value for one phrase on one capture (``loc``: a Localizer)."""
     bb = loc.backbone
     out = bb.condition(bb.encode_images(np.stack([v.rgb for v in capture.views])),
                        bb.encode_text(phrase).select(0))  # fmt: skip
@@ -56,17 +58,23 @@ def calibrate_backbone_presence(
     progress: bool = False,
     view_sets=None,
     moving_root=None,
+    decoder=None,
+    instances=None,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
     {"wrist": the chosen rule's threshold fitted on the free views alone} with its held-out
     balanced accuracy ("rig_heldout_balanced_acc"). moving_root: a datagen folder of wrist
     viewpoints (``--viewpoints wrist``, training seeds) whose views 0-3 and 4-7 are the moving
-    camera's captures instead of data_root's free views."""
+    camera's captures instead of data_root's free views. decoder: a GASA decoder the Localizer
+    runs (its instances' consensus), with ``instances`` (an InstanceConfig) if given."""
     from tqdm import tqdm
 
     vocab = load_vocabulary()
-    loc = Localizer(backbone, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    cfg = LocalizerConfig(decoder="none" if decoder is None else "gasa")
+    if instances is not None:
+        cfg = dataclasses.replace(cfg, instances=instances)
+    loc = Localizer(backbone, decoder, build_provider("calibrated"), cfg)
     vals: dict[str, list[float]] = {r: [] for r in LOCALIZER_RULES}
     y: list[bool] = []
     moving: list[bool] = []  # the sample comes from a moving camera's views

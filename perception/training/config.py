@@ -26,6 +26,7 @@ from pathlib import Path
 import yaml
 
 from perception.training.loop import TrainConfig
+from perception.training.matching import QUALITIES
 
 
 def _train_cfg(d: dict | None, seed: int, threads: int) -> TrainConfig:
@@ -103,11 +104,15 @@ class DecoderStage:
     batch_size: int = 4
     frame_aug: float = 0.5
     val_every: int = 500
+    # the confidences' quality target (perception.training.matching.QUALITIES)
+    quality: str = "matched"
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
         if self.n_views < 1 or self.batch_size < 1 or not 0 <= self.frame_aug <= 1:
             raise ValueError("decoder: n_views, batch_size >= 1 and frame_aug in [0, 1]")
+        if self.quality not in QUALITIES:
+            raise ValueError(f"decoder.quality {self.quality!r}; allowed: {list(QUALITIES)}")
 
 
 @dataclass(frozen=True)

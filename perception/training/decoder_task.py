@@ -44,6 +44,7 @@ class DecoderTask:
         n_views: int,
         frame_aug: float,
         seed: int,
+        quality: str = "matched",
     ):
         self.model = decoder
         self.feats, self.cache, self.vocab = feats, feats.cache, vocab
@@ -53,6 +54,7 @@ class DecoderTask:
             frame_aug,
             seed,
         )
+        self.quality = quality
         self.cross_view = decoder.cfg.mode == "cross_view"
         self.pixel_pos = uses_pixel_pos(decoder, feats.d_pix)
 
@@ -78,6 +80,7 @@ class DecoderTask:
             batch.primary,
             batch.kw["qualifier_index"],
             self.cross_view,
+            quality=self.quality,
         )
 
 
@@ -130,8 +133,9 @@ def train_decoder(cfg, resume: bool, progress: bool) -> Path:
     torch.manual_seed(st.train.seed)
     decoder = build_decoder(st.config, **st.overrides)
     task = DecoderTask(
-        decoder, feats, vocab, st.batch_size, st.n_views, st.frame_aug, st.train.seed
-    )
+        decoder, feats, vocab, st.batch_size, st.n_views, st.frame_aug, st.train.seed,
+        st.quality,
+    )  # fmt: skip
 
     def validate(model):
         return quick_eval(model, val, vocab, n=96)

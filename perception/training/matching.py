@@ -5,11 +5,20 @@ and relations geometrically over 3D-merged candidates, so the Q queries must pro
 instance the target phrase names (both red mugs), each with a confidence that ranks it. So in each
 view (per_view mode; one assignment per sample over all views in cross_view mode) the Q queries
 are matched one-to-one to the visible instances of the phrase by Hungarian matching on
-BCE + Dice cost. Matched queries get focal + dice and centroid losses; the align and contrastive
-ranking losses use as each query's quality u its matched instance's IoU (0 if unmatched). With a
-qualifier embedding (index > 0) the non-commanded instances' u is scaled by ``other_scale``, so
-the commanded instance ranks first while the others stay proposed. Presence: is any instance of
-the phrase visible in the view. Paper default weights (LossWeights); no sheaf term (see README).
+BCE + Dice cost. Matched queries get focal + dice and centroid losses. The align and contrastive
+ranking losses rank the confidences by a quality u per query:
+- ``quality="matched"`` (the first recipe): u is the matched instance's IoU, 0 for an unmatched
+  query, rank by u over all Q. Measured (benchmarks/decoder_diagnosis.py): the confidences
+  barely rank (AUC 0.59) and cover half the instances, because a query's target depends on which
+  of several near-identical queries the matching picked that step, not on its own mask;
+- ``quality="every_query"``: u is each query's own IoU with the named instance it covers best,
+  its rank counted among the queries on that instance (each instance's best query has rank 0, a
+  duplicate is discounted by exp(-r / tau)), so confidence reads "my mask is one named object";
+  duplicates are what the Localizer's ``duplicate_iou`` merges.
+With a qualifier embedding (index > 0) the non-commanded instances' u is scaled by
+``other_scale``, so the commanded instance ranks first while the others stay proposed. Presence:
+is any instance of the phrase visible in the view. Paper default weights (LossWeights); no sheaf
+term (see README).
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ from perception.losses import (
 )
 
 MIN_PIXELS = 2  # an instance with fewer mask-resolution pixels in a view is not a target there
+QUALITIES = ("matched", "every_query")
 
 
 def match_cost(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
@@ -59,17 +69,21 @@ def matched_loss(
     cross_view=False,
     weights: LossWeights | None = None,
     other_scale: float = 0.3,
+    quality: str = "matched",
 ):
     """out: DecoderOutput (mask_logits (B, N, Q, H, W) ...). gt_masks: B tensors (K_b, N, H, W);
     gt_centers: B tensors (K_b, 3) [m] in the positions' frame; primary_k: (B,) commanded
-    instance index (-1 absent); qualifier_index: (B,). Returns (total, parts as floats)."""
+    instance index (-1 absent); qualifier_index: (B,); quality: one of QUALITIES (module
+    docstring). Returns (total, parts as floats)."""
+    if quality not in QUALITIES:
+        raise ValueError(f"quality {quality!r}; allowed: {QUALITIES}")
     logits = out.mask_logits
     B, N, Q, H, W = logits.shape
     det = logits.detach().reshape(B, N, Q, H * W)
     # pass 1 (no grad): assignments as flat index lists, so pass 2 gathers once (per-pair
     # indexing would allocate a full-size gradient for every pair)
     pb, pn, pq, tgt_rows, cen_rows = [], [], [], [], []
-    row_b, row_n, u_rows = [], [], []
+    row_b, row_n, u_rows, r_rows = [], [], [], []
     presence_t = torch.zeros(B, N)
     with torch.no_grad():
         for b in range(B):
@@ -101,9 +115,13 @@ def matched_loss(
                         tgt_rows.append(masks[k, vv])
                         cen_rows.append(gt_centers[b][k].to(logits.dtype).expand(len(vv), 3))
                         u[q] = hard_iou(det[b, vv, q], masks[k, vv]).mean() * scale[k]
+                rank = None
+                if quality == "every_query" and ks:
+                    u, rank = _own_quality(det[b], masks, vis, ks, views, scale)
                 row_b.append(b)
                 row_n.append(views[0])
                 u_rows.append(u)
+                r_rows.append(rank)
     parts: dict[str, torch.Tensor] = {}
     zero = logits.new_zeros(())
     if pb:
@@ -117,7 +135,11 @@ def matched_loss(
         parts["focal"] = parts["dice"] = parts["centroid"] = zero
     S = out.scores[torch.tensor(row_b), torch.tensor(row_n)]
     U = torch.stack(u_rows).to(logits.dtype)
-    parts["align"] = align_loss(S, U)
+    R = None
+    if quality == "every_query":
+        Q_ = U.shape[1]
+        R = torch.stack([r if r is not None else torch.arange(Q_) for r in r_rows])
+    parts["align"] = align_loss(S, U, rank=R)
     parts["contrastive"] = contrastive_ranking_loss(S, U)
     pres_logit = out.presence_logit if not cross_view else out.presence_logit[:, :1]
     pres_tgt = presence_t if not cross_view else presence_t.amax(1, keepdim=True)
@@ -125,6 +147,24 @@ def matched_loss(
     w = asdict(weights or LossWeights())
     total = sum(w[k] * v for k, v in parts.items())
     return total, {k: float(v.detach()) for k, v in parts.items()}
+
+
+def _own_quality(det, masks, vis, ks, views, scale):
+    """Each query's IoU with the named instance it covers best (mean over the group's views
+    where that instance is visible, times its scale) and its rank among the queries on the same
+    instance. det (N, Q, P) logits; masks (K, N, P); vis (K, N). Returns u (Q,), rank (Q,)."""
+    per_k = []
+    for k in ks:
+        vv = [n for n in views if vis[k, n]]
+        per_k.append(hard_iou(det[vv], masks[k, vv][:, None]).mean(0) * scale[k])  # (Q,)
+    iou = torch.stack(per_k)  # (K', Q)
+    u, best = iou.max(0)
+    rank = torch.zeros(u.shape[0], dtype=torch.long)
+    for kk in range(len(ks)):
+        on = torch.nonzero(best == kk).flatten()
+        order = on[u[on].argsort(descending=True)]
+        rank[order] = torch.arange(len(order))
+    return u, rank
 
 
 def to_frame(T_world_frame: np.ndarray, p_world: np.ndarray) -> np.ndarray:

@@ -211,11 +211,25 @@ def run_calibrate(cfg) -> dict:
     if not path.exists() and cfg.finetune is not None:
         # a finetune recipe without the decoder stages: the decoder-free Localizer only
         return run_calibrate_backbone(cfg)
-    cal = calibrate_presence(
-        load_decoder(str(path)), training_features(cfg, "train"), load_vocabulary()
-    )
+    decoder = load_decoder(str(path))
+    cal = calibrate_presence(decoder, training_features(cfg, "train"), load_vocabulary())
+    if cfg.backbone.name == "sim":
+        # through the Localizer as well (its 3D instances' consensus): the better rule by
+        # held-out balanced accuracy, both on training scenes
+        loc_cal = _calibrate_through_localizer(cfg, decoder)
+        print(
+            f"decoder presence: outputs {cal['rule']} {cal['heldout_balanced_acc']:.3f}, "
+            f"Localizer {loc_cal['rule']} {loc_cal['heldout_balanced_acc']:.3f}"
+        )
+        if loc_cal["heldout_balanced_acc"] > cal["heldout_balanced_acc"]:
+            cal = {**loc_cal, "outputs_rules": cal}
+        else:
+            cal = {**cal, "localizer_rules": loc_cal}
     blob = torch.load(path, map_location="cpu", weights_only=True)
     blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])
+    blob.pop("presence_thresholds", None)
+    if "rig_thresholds" in cal:
+        blob["presence_thresholds"] = cal["rig_thresholds"]
     torch.save(blob, path)
     m = cfg.out / "decoder" / "metrics.json"
     metrics = json.loads(m.read_text()) if m.exists() else {}
@@ -225,6 +239,19 @@ def run_calibrate(cfg) -> dict:
     if owns_backbone:  # calibrate the decoder-free Localizer too
         run_calibrate_backbone(cfg)
     return cal
+
+
+def _calibrate_through_localizer(cfg, decoder) -> dict:
+    """The decoder's presence rule fitted through the Localizer on the run's training scenes
+    (calibrate_localizer.py: rig and free viewpoints)."""
+    from perception.backbones.sim_backbone import SimBackbone
+    from perception.training.calibrate_localizer import calibrate_backbone_presence
+
+    backbone = SimBackbone(checkpoint=backbone_dir(cfg) / BACKBONE_FILE)
+    # fewer scenes than the backbone's (150 x 3 seeds): a decoder's proposals cost ~5x more to
+    # merge, and 60 scenes give ~700 phrases, half of them to fit a threshold on
+    return calibrate_backbone_presence(backbone, cfg.train_data, n_scenes=60, seeds=(0,),
+                                       decoder=decoder)  # fmt: skip
 
 
 def run_calibrate_backbone(cfg) -> dict:

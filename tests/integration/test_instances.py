@@ -241,3 +241,24 @@ def test_split_queries_cuts_a_query_mask_at_a_depth_gap():
     assert out.shape[1] == 2 and np.allclose(scores, 0.8)
     whole, _ = split_queries(probs, score)  # without depth: one connected blob
     assert whole.shape[1] == 1
+
+
+@pytest.mark.parametrize("cover, expected", [(0.8, 1), (1.0, 2)])
+def test_a_partial_mask_inside_a_whole_one_is_no_second_instance(cover, expected):
+    # a 16 cm box in two views: query 0 its whole skin, query 1 a third of it (a decoder's
+    # partial mask, IoU 0.33 with the whole: under duplicate_iou); one mask per view and
+    # object, so without the cover rule the partial becomes an instance of its own
+    rng = np.random.default_rng(3)
+    half = np.array([0.08, 0.03, 0.03])
+    skins = [_box_skin(rng, (0.6, 0.0), half, s, 300) for s in (-1, 1)]
+    probs, scores, points, valid = _views([[skins[0]], [skins[1]]])
+    part = np.zeros_like(probs[:, :1])
+    for v in range(2):
+        idx = np.flatnonzero(probs[v, 0].ravel() > 0)[:200]  # the first third of the cloud
+        part[v, 0].ravel()[idx] = 0.95
+    probs = np.concatenate([probs, part], axis=1)
+    scores = np.array([[0.9, 0.85], [0.9, 0.85]])
+    cfg = InstanceConfig(duplicate_cover=cover, min_relative_score=0.0)
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, cfg)
+    assert len(inst) == expected
+    np.testing.assert_allclose(inst[0].center_m[:2], [0.6, 0.0], atol=0.01)

@@ -124,3 +124,35 @@ def test_a_wrist_viewpoint_folder_calibrates_the_moving_camera(
     assert any(kinds) and not all(kinds)
     assert 0.1 < res["rig_thresholds"]["wrist"] <= 0.5
     assert res["rig_heldout_balanced_acc"]["wrist"] == 1.0
+
+
+def test_a_decoder_calibrated_through_the_localizer_reads_presence_from_its_instances(
+    synth_data, small_backbone
+):
+    """With the instance-consensus rule a GASA decoder's presence is its best 3D instance's
+    consensus (not its presence head), and the calibration runs through that Localizer."""
+    import torch
+
+    from perception.geometry import build_provider
+    from perception.localizer import Localizer, LocalizerConfig
+    from perception.modeling.build import build_decoder
+    from perception.modeling.pixel_inputs import pixel_channels
+    from perception.presence import PresenceCalibration
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import SceneContext
+
+    torch.manual_seed(0)
+    dec = build_decoder("tiny", pix_dim=16 + pixel_channels() + 1).eval()
+    with torch.no_grad():  # every query confident, so instances exist to read
+        dec.score_head.net[-1].bias.fill_(4.0)
+    dec.presence = PresenceCalibration(cl.INSTANCE_CONSENSUS, 0.0)
+    scene = next(iter(ShardStore(synth_data).scenes(0)))
+    cap = SceneContext(scene, posefree=False).captures["calibrated"]
+    loc = Localizer(small_backbone(), dec, build_provider("calibrated"),
+                    LocalizerConfig(decoder="gasa"))  # fmt: skip
+    prop = loc.propose(cap, "red cube")
+    assert prop.instances, "a confident decoder proposes instances"
+    assert prop.presence == prop.instances[0].score
+    res = cl.calibrate_backbone_presence(small_backbone(), synth_data, n_scenes=3, seeds=(0,),
+                                         decoder=dec)  # fmt: skip
+    assert res["rule"] in cl.LOCALIZER_RULES and res["n_present"] > 0 and res["n_absent"] > 0

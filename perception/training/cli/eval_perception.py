@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from perception.instances import InstanceConfig
 from perception.training.eval import evaluate
 from perception.training.eval_query import Evaluator, Variant
 
@@ -59,11 +60,17 @@ def add_arguments(parser) -> None:
         default=0.3,
         help="instance member: confidence >= this (InstanceConfig.score_threshold)",
     )
+    parser.add_argument(
+        "--duplicate-cover",
+        type=float,
+        default=InstanceConfig.duplicate_cover,
+        help="two masks of one view are one proposal when this share of either lies inside "
+        "the other (InstanceConfig.duplicate_cover; 1 disables)",
+    )
 
 
 def run(args) -> int:
     from perception.backbones.sim_backbone import SimBackbone
-    from perception.instances import InstanceConfig
     from perception.modeling.build import load_decoder
     from perception.training.report import write_markdown
     from perception.training.vocab import load_vocabulary
@@ -86,7 +93,10 @@ def run(args) -> int:
         if not path:
             raise ValueError(f"--ablation wants NAME=PATH, got {spec!r}")
         variants.append(Variant(name, load_decoder(path)))
-    evaluator = Evaluator(backbone, variants, InstanceConfig(score_threshold=args.min_score))
+    if not 0.0 <= args.duplicate_cover <= 1.0:
+        raise ValueError(f"--duplicate-cover must be in [0, 1], got {args.duplicate_cover}")
+    instances = InstanceConfig(score_threshold=args.min_score, duplicate_cover=args.duplicate_cover)
+    evaluator = Evaluator(backbone, variants, instances)
     res = evaluate(
         evaluator,
         args.data,

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from perception.training.matching import QUALITIES
 from perception.training.stages import (
     STAGES,
     run_cache,
@@ -42,6 +43,13 @@ def add_arguments(parser) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="decoder TrainConfig override, e.g. lr=1e-4 (repeatable)",
+    )
+    parser.add_argument(
+        "--decoder-quality",
+        default=None,
+        choices=list(QUALITIES),
+        help="the confidences' quality target (perception/training/matching.py); default: the "
+        "recipe's",
     )
     parser.add_argument(
         "--backbone",
@@ -91,6 +99,10 @@ def run(args) -> int:
             tr[k] = yaml.safe_load(v)
         new_train = dataclasses.replace(cfg.decoder.train, **tr)
         cfg = dataclasses.replace(cfg, decoder=dataclasses.replace(cfg.decoder, train=new_train))
+    if args.decoder_quality is not None:
+        cfg = dataclasses.replace(
+            cfg, decoder=dataclasses.replace(cfg.decoder, quality=args.decoder_quality)
+        )
     stages = args.stage or list(STAGES)
     progress = not args.no_progress
     for s in STAGES:

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -12,6 +13,17 @@ import torch
 from perception.instances import InstanceConfig
 from perception.training.eval import evaluate
 from perception.training.eval_query import Evaluator, Variant
+
+
+def _unit_interval(text: str) -> float:
+    """argparse type: a float in [0, 1] (a bad value is a one-line usage error)."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = -1.0
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"want a number in [0, 1], got {text!r}")
+    return v
 
 
 def add_arguments(parser) -> None:
@@ -62,7 +74,7 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument(
         "--duplicate-cover",
-        type=float,
+        type=_unit_interval,
         default=InstanceConfig.duplicate_cover,
         help="two masks of one view are one proposal when this share of either lies inside "
         "the other (InstanceConfig.duplicate_cover; 1 disables)",
@@ -93,8 +105,6 @@ def run(args) -> int:
         if not path:
             raise ValueError(f"--ablation wants NAME=PATH, got {spec!r}")
         variants.append(Variant(name, load_decoder(path)))
-    if not 0.0 <= args.duplicate_cover <= 1.0:
-        raise ValueError(f"--duplicate-cover must be in [0, 1], got {args.duplicate_cover}")
     instances = InstanceConfig(score_threshold=args.min_score, duplicate_cover=args.duplicate_cover)
     evaluator = Evaluator(backbone, variants, instances)
     res = evaluate(

@@ -14,7 +14,8 @@ ranking losses rank the confidences by a quality u per query:
 - ``quality="every_query"``: u is each query's own IoU with the named instance it covers best,
   its rank counted among the queries on that instance (each instance's best query has rank 0, a
   duplicate is discounted by exp(-r / tau)), so confidence reads "my mask is one named object";
-  duplicates are what the Localizer's ``duplicate_iou`` merges.
+  duplicates (and partial masks) are what the Localizer's ``duplicate_iou`` and
+  ``duplicate_cover`` merge.
 With a qualifier embedding (index > 0) the non-commanded instances' u is scaled by
 ``other_scale``, so the commanded instance ranks first while the others stay proposed. Presence:
 is any instance of the phrase visible in the view. Paper default weights (LossWeights); no sheaf

@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test lint venv sysdeps clean train finetune-data finetune ablations eval
+.PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -73,6 +73,20 @@ finetune-data: $(STAMP)
 finetune: finetune-data
 	for r in finetune_shift finetune_wrist; do $(BIN)/triangulang train --resume --no-progress \
 	  --config perception/training/configs/$$r.yaml --stage finetune --stage calibrate; done
+
+# The backbone trained on every class the shifted worlds name (the shapes axis's novel classes
+# as trained classes, `classes: all` in the recipe), after `make finetune-data`: two more
+# folders of shifted worlds with them (seeds 33M, 34M) and their validation folder (1.2M).
+FT_ALL := clutter shapes appearance lighting noise
+finetune-all: finetune-data
+	$(BIN)/triangulang datagen --scenes 1200 --views 8 --seed 33000000 --shift $(FT_ALL) \
+	  --out data/shift_shapes --workers 2
+	$(BIN)/triangulang datagen --scenes 200 --views 8 --seed 1200000 --shift $(FT_ALL) \
+	  --out data/val_shift_shapes --workers 2
+	$(BIN)/triangulang datagen --scenes 600 --views 8 --seed 34000000 --viewpoints wrist \
+	  --shift $(FT_ALL) --out data/shift_shapes_wrist --workers 2
+	$(BIN)/triangulang train --resume --no-progress --config \
+	  perception/training/configs/finetune_all.yaml --stage finetune --stage calibrate
 
 # Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
 # `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).

@@ -3,7 +3,8 @@ one, without shipping it.
 
 Writes DIR/sim_backbone.pt (the run's backbone with its calibrated presence rule from the same
 folder's metrics.json, and the trained words) and copies the shipped text table (the same
-phrases and MiniLM, so the same features). ``--thresholds-from CKPT`` takes the presence rule
+phrases and MiniLM, so the same features), or writes one for a backbone trained on other words
+(a ``classes: all`` recipe's). ``--thresholds-from CKPT`` takes the presence rule
 and thresholds of another checkpoint instead (e.g. the shipped ones).
 
     python benchmarks/stage_backbone.py runs/finetune_shift/finetune runs/finetune_shift/stage
@@ -20,6 +21,7 @@ from pathlib import Path
 import torch
 
 from perception.backbones.sim_backbone import TEXT_TABLE
+from perception.backbones.text import MiniLMTextEncoder, canonical_phrases, write_feature_table
 from perception.localizer import DEFAULT_BACKBONE_CKPT
 from perception.training.stages import BACKBONE_FILE, _backbone_presence
 from perception.training.vocab import load_vocabulary
@@ -44,11 +46,16 @@ def main() -> int:
         blob.update({k: other[k] for k in PRESENCE_KEYS if k in other})
     else:
         blob.update(_backbone_presence(src / "metrics.json"))
-    blob["vocabulary"] = load_vocabulary().trained_words()
+    shipped = load_vocabulary().trained_words()
+    blob.setdefault("vocabulary", shipped)  # files written before checkpoints stored it
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.save(blob, out / BACKBONE_FILE)
-    shutil.copy2(DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE), out / TEXT_TABLE)
+    if blob["vocabulary"] == shipped:
+        shutil.copy2(DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE), out / TEXT_TABLE)
+    else:
+        phrases = canonical_phrases(blob["vocabulary"])
+        write_feature_table(MiniLMTextEncoder(), phrases, out / TEXT_TABLE)
     print(f"staged {out}: " + ", ".join(f"{k}={blob.get(k)}" for k in PRESENCE_KEYS))
     return 0
 

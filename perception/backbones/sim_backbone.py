@@ -13,7 +13,7 @@ text_pooled (B, 384); returns memory (B, L, D) with L = (H/8)(W/8), pixel_embed
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -246,9 +246,36 @@ class SimBackbone(SemanticBackbone):
         )
 
 
-def save_checkpoint(net: SimBackboneNet, path: str | Path) -> Path:
-    """Write ``{"config", "state_dict"}`` for ``SimBackbone(checkpoint=path)``."""
+def save_checkpoint(net: SimBackboneNet, path: str | Path, vocabulary: dict | None = None) -> Path:
+    """Write ``{"config", "state_dict"}`` for ``SimBackbone(checkpoint=path)``, with
+    ``vocabulary`` (the words its training queries used, by kind) when given."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"config": asdict(net.cfg), "state_dict": net.state_dict()}, path)
+    blob = {"config": asdict(net.cfg), "state_dict": net.state_dict()}
+    if vocabulary is not None:
+        blob["vocabulary"] = vocabulary
+    torch.save(blob, path)
     return path
+
+
+@torch.no_grad()
+def widen_aux_classes(net: SimBackboneNet, n_classes: int) -> None:
+    """Give the dense auxiliary head ``n_classes`` classes, the new ones appended after the
+    trained ones (a vocabulary grown by the novel classes), in place. The trained classes' and
+    the colours' channels keep their weights; a new class starts at the background's bias less
+    4 nats, so no pixel is read as it before training."""
+    old, c0 = net.aux_head, net.cfg.aux_classes
+    if old is None or n_classes < c0:
+        raise ValueError(f"aux head of {c0} classes cannot become {n_classes}")
+    if n_classes == c0:
+        return
+    new = nn.Conv2d(old.in_channels, old.out_channels + n_classes - c0, 1)
+    nn.init.normal_(new.weight, std=1e-3)
+    keep_cls, colours = slice(0, c0 + 1), slice(c0 + 1, old.out_channels)
+    new.weight[keep_cls] = old.weight[keep_cls]
+    new.bias[keep_cls] = old.bias[keep_cls]
+    new.bias[c0 + 1 : n_classes + 1] = old.bias[0] - 4.0
+    new.weight[n_classes + 1 :] = old.weight[colours]
+    new.bias[n_classes + 1 :] = old.bias[colours]
+    net.aux_head = new.to(old.weight.device)
+    net.cfg = replace(net.cfg, aux_classes=n_classes)

@@ -61,7 +61,8 @@ class Vocabulary:
         if split == "val":
             return (name, *syn)
         held = set(self.held_out_words())
-        return (name, *(w for w in syn if not held & set(w.split())))
+        # a held-out word or phrase, or a phrase with a held-out word in it ("coffee cup")
+        return (name, *(w for w in syn if w not in held and not held & set(w.split())))
 
     def trained_words(self) -> dict[str, dict[str, list[str]]]:
         """Every word the training split names each concept with, by kind: ``{"colour": {"red":
@@ -87,6 +88,20 @@ class Vocabulary:
         objects = {c: list(self.class_synonyms[c]) for c in self.classes}
         objects.update({c: list(w) for c, w in self.novel_synonyms.items()})
         return {"colour": {c: list(self.color_synonyms[c]) for c in self.colors}, "object": objects}
+
+    def with_novel(self) -> Vocabulary:
+        """This vocabulary with the novel classes as trained ones, after the base classes (the
+        index order datagen's ``class_order`` gives them). Their first synonym is held out like
+        every class's ("plantain" for banana)."""
+        novel = tuple(sorted(set(self.novel_synonyms) - set(self.classes)))
+        return Vocabulary(
+            self.colors,
+            (*self.classes, *novel),
+            self.color_synonyms,
+            {**self.class_synonyms, **{c: self.novel_synonyms[c] for c in novel}},
+            self.held_out,
+            {},
+        )
 
     def held_out_words(self) -> tuple[str, ...]:
         """The words no training query contains, colours first."""

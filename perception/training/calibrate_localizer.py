@@ -60,6 +60,7 @@ def calibrate_backbone_presence(
     moving_root=None,
     decoder=None,
     instances=None,
+    vocab=None,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
@@ -67,10 +68,11 @@ def calibrate_backbone_presence(
     balanced accuracy ("rig_heldout_balanced_acc"). moving_root: a datagen folder of wrist
     viewpoints (``--viewpoints wrist``, training seeds) whose views 0-3 and 4-7 are the moving
     camera's captures instead of data_root's free views. decoder: a GASA decoder the Localizer
-    runs (its instances' consensus), with ``instances`` (an InstanceConfig) if given."""
+    runs (its instances' consensus), with ``instances`` (an InstanceConfig) if given. vocab:
+    the query vocabulary (default ``scenes/objects.yaml``'s trained classes)."""
     from tqdm import tqdm
 
-    vocab = load_vocabulary()
+    vocab = load_vocabulary() if vocab is None else vocab
     cfg = LocalizerConfig(decoder="none" if decoder is None else "gasa")
     if instances is not None:
         cfg = dataclasses.replace(cfg, instances=instances)

@@ -1,8 +1,10 @@
 """The recipe file of ``triangulang train --config FILE`` (YAML), validated on load.
 
 Top level: name, out (run folder), train_data / val_data (datagen folders), seed, threads,
-ship (folder the final checkpoints are copied to, or null), base (a run folder whose text cache,
-pretrain/ and cache/ the decoder stage uses: ablations share one backbone), and the stages:
+ship (folder the final checkpoints are copied to, or null), classes (``base``: the trained
+world's eight; ``all``: the shifted world's novel classes too, see ``CLASS_SETS``), base (a
+run folder whose text cache, pretrain/ and cache/ the decoder stage uses: ablations share one
+backbone), and the stages:
 - pretrain: backbone widths, batch_size (views), phrases_per_image, aux_weight (dense class /
   colour loss; 0 = no aux head), max_scenes, crop, val_every, train (a TrainConfig mapping);
 - finetune (optional): the pretrained backbone trained on more worlds: data (datagen folders,
@@ -134,6 +136,11 @@ class BackboneChoice:
             raise ValueError(f"backbone {self.name} needs weights (a local checkpoint folder)")
 
 
+# the classes a recipe's queries name: the in-distribution world's, or with the shapes axis's
+# novel classes (banana, apple, ...) as trained classes too
+CLASS_SETS = ("base", "all")
+
+
 @dataclass(frozen=True)
 class RecipeConfig:
     name: str
@@ -149,8 +156,11 @@ class RecipeConfig:
     cache: CacheStage = field(default_factory=CacheStage)
     decoder: DecoderStage = field(default_factory=DecoderStage)
     backbone: BackboneChoice = field(default_factory=BackboneChoice)
+    classes: str = "base"
 
     def __post_init__(self) -> None:
+        if self.classes not in CLASS_SETS:
+            raise ValueError(f"classes {self.classes!r}; allowed: {list(CLASS_SETS)}")
         if self.backbone.name != "sim" and self.finetune is not None:
             raise ValueError(f"finetune trains the sim backbone; {self.backbone.name} is frozen")
 
@@ -169,6 +179,7 @@ _TOP = {
     "cache",
     "decoder",
     "backbone",
+    "classes",
 }
 
 
@@ -215,7 +226,17 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
         cache=CacheStage(**(raw.get("cache") or {})),
         decoder=DecoderStage(train=dec_train, **dec),
         backbone=BackboneChoice(**(raw.get("backbone") or {})),
+        classes=str(raw.get("classes", "base")),
     )
+
+
+def recipe_vocabulary(cfg: RecipeConfig):
+    """The query vocabulary of a recipe's stages: ``scenes/objects.yaml``'s, with the novel
+    classes as trained ones under ``classes: all``."""
+    from perception.training.vocab import load_vocabulary
+
+    vocab = load_vocabulary()
+    return vocab.with_novel() if cfg.classes == "all" else vocab
 
 
 def backbone_dir(cfg: RecipeConfig) -> Path:

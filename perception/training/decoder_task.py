@@ -19,7 +19,7 @@ import torch
 
 from perception.modeling.build import build_decoder
 from perception.training.cache import load_backbone_net
-from perception.training.config import backbone_dir, cache_dir
+from perception.training.config import backbone_dir, cache_dir, recipe_vocabulary
 from perception.training.decoder_inputs import build_inputs, uses_pixel_pos
 from perception.training.features import FeatureSource, open_features
 from perception.training.loop import train
@@ -27,7 +27,6 @@ from perception.training.matching import matched_loss
 from perception.training.queries import sample_query
 from perception.training.quick_eval import quick_eval
 from perception.training.textcache import TextCache
-from perception.training.vocab import load_vocabulary
 
 DECODER_FILE = "gasa_decoder.pt"
 
@@ -105,7 +104,7 @@ def training_features(cfg, split: str) -> FeatureSource:
     root = cache_dir(cfg) / split
     if cfg.backbone.name != "sim":
         return open_features(root, backbone=recipe_backbone(cfg))
-    text = TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", load_vocabulary())
+    text = TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", recipe_vocabulary(cfg))
     return open_features(root, net=load_backbone_net(backbone_dir(cfg) / "sim_backbone.pt"),
                          text_cache=text)  # fmt: skip
 
@@ -128,7 +127,7 @@ _BACKBONES: dict = {}
 def train_decoder(cfg, resume: bool, progress: bool) -> Path:
     st = cfg.decoder
     out = cfg.out / "decoder"
-    vocab = load_vocabulary()
+    vocab = recipe_vocabulary(cfg)
     feats, val = training_features(cfg, "train"), training_features(cfg, "val")
     torch.manual_seed(st.train.seed)
     decoder = build_decoder(st.config, **st.overrides)

@@ -24,7 +24,7 @@ import json
 import shutil
 from pathlib import Path
 
-from perception.training.config import backbone_dir
+from perception.training.config import backbone_dir, recipe_vocabulary
 
 STAGES = ("text", "pretrain", "finetune", "cache", "decoder", "calibrate", "ship")
 BACKBONE_FILE = "sim_backbone.pt"
@@ -49,9 +49,8 @@ def run_text(cfg):
     if not _sim(cfg, "text"):
         return None
     from perception.training.textcache import TextCache
-    from perception.training.vocab import load_vocabulary
 
-    return TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", load_vocabulary())
+    return TextCache.load_or_build((cfg.base or cfg.out) / "text_cache.pt", recipe_vocabulary(cfg))
 
 
 def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
@@ -62,13 +61,12 @@ def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
     from perception.backbones.sim_backbone import SimBackboneConfig, SimBackboneNet, save_checkpoint
     from perception.training.loop import train
     from perception.training.pretrain import PretrainTask, ViewStore, evaluate_backbone
-    from perception.training.vocab import load_vocabulary
 
     if not _sim(cfg, "pretrain"):
         return None
     st = cfg.pretrain
     out = cfg.out / "pretrain"
-    vocab = load_vocabulary()
+    vocab = recipe_vocabulary(cfg)
     text = run_text(cfg)
     torch.manual_seed(st.train.seed)
     n_aux = (len(vocab.classes), len(vocab.colors)) if st.aux_weight > 0 else (0, 0)
@@ -110,7 +108,7 @@ def run_pretrain(cfg, resume: bool, progress: bool) -> Path:
             "train_config": dataclasses.asdict(st.train),
         }
         (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
-        save_checkpoint(net, out / BACKBONE_FILE)
+        save_checkpoint(net, out / BACKBONE_FILE, vocabulary=vocab.trained_words())
     return out / BACKBONE_FILE
 
 
@@ -121,20 +119,21 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
 
     import torch
 
-    from perception.backbones.sim_backbone import save_checkpoint
+    from perception.backbones.sim_backbone import save_checkpoint, widen_aux_classes
     from perception.training.cache import load_backbone_net
     from perception.training.loop import train
     from perception.training.pretrain import PretrainTask, ViewStore, evaluate_backbone
-    from perception.training.vocab import load_vocabulary
 
     st = cfg.finetune
     if st is None:
         return None
     out = cfg.out / "finetune"
-    vocab = load_vocabulary()
+    vocab = recipe_vocabulary(cfg)
     text = run_text(cfg)
     torch.manual_seed(st.train.seed)
     net = load_backbone_net((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, train_mode=True)
+    if net.aux_head is not None and net.cfg.aux_classes < len(vocab.classes):
+        widen_aux_classes(net, len(vocab.classes))  # classes: all: the novel ones appended
     store = ViewStore.load_many(st.data, st.max_scenes)
     vals = {"val": ViewStore.load(cfg.val_data, 100)}
     vals.update({f"val_{Path(p).name}": ViewStore.load(p, 100) for p in st.val_data})
@@ -163,7 +162,7 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
             "train_config": dataclasses.asdict(st.train),
         }
         (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
-        save_checkpoint(net, out / BACKBONE_FILE)
+        save_checkpoint(net, out / BACKBONE_FILE, vocabulary=vocab.trained_words())
     return out / BACKBONE_FILE
 
 
@@ -202,7 +201,6 @@ def run_calibrate(cfg) -> dict:
     from perception.modeling.build import load_decoder
     from perception.training.calibrate import calibrate_presence
     from perception.training.decoder_task import training_features
-    from perception.training.vocab import load_vocabulary
 
     if not _rank0():
         return {}
@@ -212,7 +210,7 @@ def run_calibrate(cfg) -> dict:
         # a finetune recipe without the decoder stages: the decoder-free Localizer only
         return run_calibrate_backbone(cfg)
     decoder = load_decoder(str(path))
-    cal = calibrate_presence(decoder, training_features(cfg, "train"), load_vocabulary())
+    cal = calibrate_presence(decoder, training_features(cfg, "train"), recipe_vocabulary(cfg))
     if cfg.backbone.name == "sim":
         # through the Localizer as well (its 3D instances' consensus): the better rule by
         # held-out balanced accuracy, both on training scenes
@@ -251,7 +249,7 @@ def _calibrate_through_localizer(cfg, decoder) -> dict:
     # fewer scenes than the backbone's (150 x 3 seeds): a decoder's proposals cost ~5x more to
     # merge, and 60 scenes give ~700 phrases, half of them to fit a threshold on
     return calibrate_backbone_presence(backbone, cfg.train_data, n_scenes=60, seeds=(0,),
-                                       decoder=decoder)  # fmt: skip
+                                       decoder=decoder, vocab=recipe_vocabulary(cfg))  # fmt: skip
 
 
 def run_calibrate_backbone(cfg) -> dict:
@@ -263,7 +261,8 @@ def run_calibrate_backbone(cfg) -> dict:
     from perception.training.calibrate_localizer import calibrate_backbone_presence
 
     backbone = SimBackbone(checkpoint=backbone_dir(cfg) / BACKBONE_FILE)
-    cal = calibrate_backbone_presence(backbone, cfg.train_data, moving_root=_wrist_data(cfg))
+    cal = calibrate_backbone_presence(backbone, cfg.train_data, moving_root=_wrist_data(cfg),
+                                      vocab=recipe_vocabulary(cfg))  # fmt: skip
     m = backbone_dir(cfg) / "metrics.json"
     metrics = json.loads(m.read_text()) if m.exists() else {}
     metrics["presence_calibration"] = cal
@@ -324,7 +323,6 @@ def run_ship(cfg) -> None:
         canonical_phrases,
         write_feature_table,
     )
-    from perception.training.vocab import load_vocabulary
 
     if cfg.ship is None or not _rank0():
         return
@@ -337,7 +335,8 @@ def run_ship(cfg) -> None:
         return
     bb = torch.load(backbone_dir(cfg) / BACKBONE_FILE, weights_only=True)
     bb.update(_backbone_presence(backbone_dir(cfg) / "metrics.json"))
-    bb["vocabulary"] = load_vocabulary().trained_words()  # the pretrain stage's vocabulary
+    # the words its training queries used (stored since classes: all; older files: the recipe's)
+    bb.setdefault("vocabulary", recipe_vocabulary(cfg).trained_words())
     torch.save(bb, cfg.ship / BACKBONE_FILE)
     # the canonical phrases' MiniLM features: a fresh Localizer then never loads MiniLM
     phrases = canonical_phrases(bb["vocabulary"])

@@ -34,9 +34,16 @@ def cell():
             be.disconnect()
 
 
-def _fresh(host: str):
+# The fault tests' watchdog: 0.4 s, not the default 0.2 s. On a loaded 2-core machine a kick
+# came 0.26 s late once and the controller halted the move before the fault was injected (the
+# watchdog itself is tested at its default: test_connect_sets_tcp_payload_and_watchdog,
+# test_idle_relaxes_the_watchdog_between_moves_and_not_during_them).
+FAULT_WATCHDOG_HZ = 2.5
+
+
+def _fresh(host: str, watchdog_hz: float = 5.0):
     emu = EmulatorProcess(host).start()
-    be = RTDEBackend(RTDEConfig(host))
+    be = RTDEBackend(RTDEConfig(host, watchdog_hz=watchdog_hz))
     be.connect()
     return emu, be
 
@@ -149,7 +156,7 @@ def test_ctrl_c_stops_the_arm(cell, monkeypatch):
     "fault,host", [("protective_stop", "127.0.0.6"), ("emergency_stop", "127.0.0.7")]
 )
 def test_safety_stop_mid_move_raises_within_1s(fault, host):
-    emu, be = _fresh(host)
+    emu, be = _fresh(host, FAULT_WATCHDOG_HZ)
     try:
         T = be.get_state().T_base_tcp.copy()
         T[2, 3] -= 0.15
@@ -166,7 +173,7 @@ def test_safety_stop_mid_move_raises_within_1s(fault, host):
 
 @pytest.mark.parametrize("fault,host", [("drop_connection", "127.0.0.8"), ("stall", "127.0.0.9")])
 def test_connection_faults_mid_move_raise_within_1s(fault, host):
-    emu, be = _fresh(host)
+    emu, be = _fresh(host, FAULT_WATCHDOG_HZ)
     kw = {"refuse_s": 10.0} if fault == "drop_connection" else {}
     try:
         T = be.get_state().T_base_tcp.copy()

@@ -61,6 +61,7 @@ def calibrate_backbone_presence(
     decoder=None,
     instances=None,
     vocab=None,
+    more_roots=(),
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
@@ -69,7 +70,9 @@ def calibrate_backbone_presence(
     viewpoints (``--viewpoints wrist``, training seeds) whose views 0-3 and 4-7 are the moving
     camera's captures instead of data_root's free views. decoder: a GASA decoder the Localizer
     runs (its instances' consensus), with ``instances`` (an InstanceConfig) if given. vocab:
-    the query vocabulary (default ``scenes/objects.yaml``'s trained classes)."""
+    the query vocabulary (default ``scenes/objects.yaml``'s trained classes). more_roots: more
+    datagen folders read as data_root is (rig views fixed, free views moving; shifted worlds'
+    training scenes), their samples pooled with the others."""
     from tqdm import tqdm
 
     vocab = load_vocabulary() if vocab is None else vocab
@@ -87,6 +90,7 @@ def calibrate_backbone_presence(
                    (moving_root, ((RIG_VIEWS, True), (FREE_VIEWS, True)))]  # fmt: skip
     else:
         sources = [(data_root, ((RIG_VIEWS, False), (FREE_VIEWS, True)))]
+    sources += [(root, ((RIG_VIEWS, False), (FREE_VIEWS, True))) for root in more_roots]
     for root, sets in sources:
         scenes = islice(ShardStore(root).iter_scenes(), n_scenes)
         for scene in tqdm(scenes, total=n_scenes, unit="scene", disable=not progress):

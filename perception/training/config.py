@@ -10,7 +10,8 @@ backbone), and the stages:
 - finetune (optional): the pretrained backbone trained on more worlds: data (datagen folders,
   max_scenes of each), val_data (folders reported beside val_data), zoom_max / p_zoom (views
   seen up to that many times closer), sensor (colour-sensor jitter), batch_size,
-  phrases_per_image, aux_weight, crop, val_every, train; without it the backbone is pretrain's;
+  phrases_per_image, aux_weight, crop, val_every, calibrate_data (more training folders for the
+  presence calibration), train; without it the backbone is pretrain's;
 - cache: max_scenes (train scenes whose frozen-backbone features are cached), val_scenes;
 - decoder: config (registry name), overrides, n_views, batch_size, frame_aug (probability of
   expressing positions in the first view's camera frame, as pose-free geometry does),
@@ -79,6 +80,9 @@ class FinetuneStage:
     aux_weight: float = 0.5
     crop: int | None = None
     val_every: int = 500
+    # training folders whose scenes join data/train's in the presence calibration (shifted
+    # worlds: the threshold is then fitted on the worlds the backbone was trained for)
+    calibrate_data: tuple[Path, ...] = ()
     train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=3e-4, weight_decay=1e-4))
 
     def __post_init__(self) -> None:
@@ -207,7 +211,7 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
         ft_train = _train_cfg(
             {"lr": 3e-4, "weight_decay": 1e-4, **(ft.pop("train", {}) or {})}, seed, threads
         )
-        for k in ("data", "val_data"):
+        for k in ("data", "val_data", "calibrate_data"):
             ft[k] = tuple(Path(p) for p in ft.get(k) or ())
         fine = FinetuneStage(train=ft_train, **ft)
     dec = dict(raw.get("decoder") or {})

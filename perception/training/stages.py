@@ -261,8 +261,9 @@ def run_calibrate_backbone(cfg) -> dict:
     from perception.training.calibrate_localizer import calibrate_backbone_presence
 
     backbone = SimBackbone(checkpoint=backbone_dir(cfg) / BACKBONE_FILE)
+    more = cfg.finetune.calibrate_data if cfg.finetune is not None else ()
     cal = calibrate_backbone_presence(backbone, cfg.train_data, moving_root=_wrist_data(cfg),
-                                      vocab=recipe_vocabulary(cfg))  # fmt: skip
+                                      vocab=recipe_vocabulary(cfg), more_roots=more)  # fmt: skip
     m = backbone_dir(cfg) / "metrics.json"
     metrics = json.loads(m.read_text()) if m.exists() else {}
     metrics["presence_calibration"] = cal

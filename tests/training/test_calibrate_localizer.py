@@ -156,3 +156,34 @@ def test_a_decoder_calibrated_through_the_localizer_reads_presence_from_its_inst
     res = cl.calibrate_backbone_presence(small_backbone(), synth_data, n_scenes=3, seeds=(0,),
                                          decoder=dec)  # fmt: skip
     assert res["rule"] in cl.LOCALIZER_RULES and res["n_present"] > 0 and res["n_absent"] > 0
+
+
+def test_more_training_folders_are_pooled_into_one_fit(synth_data, small_backbone, monkeypatch):
+    """more_roots (a shifted world's training folders) add their phrases to the same fit: a
+    folder whose absent phrases look more confident pushes the threshold up."""
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS
+
+    named = {}
+    for k in range(len(ShardStore(synth_data)))[:1]:
+        for scene in ShardStore(synth_data).scenes(k):
+            named.update(_named_phrases(scene, RIG_VIEWS))
+    calls = {"n": 0}
+
+    def values(loc, capture, phrase):
+        calls["n"] += 1
+        present = phrase in named[capture.views[0].rgb.tobytes()]
+        second = calls["n"] > n_first  # the pooled folder's samples come after the first's
+        score = 0.9 if present else (0.7 if second else 0.1)
+        return {"mask_max": 0.5, cl.INSTANCE_CONSENSUS: score}
+
+    monkeypatch.setattr(cl, "localizer_presence_values", values)
+    n_first = 10**9
+    alone = cl.calibrate_backbone_presence(small_backbone(), synth_data, n_scenes=3, seeds=(0,))
+    n_first = calls["n"]
+    both = cl.calibrate_backbone_presence(
+        small_backbone(), synth_data, n_scenes=3, seeds=(0,), more_roots=(synth_data,)
+    )
+    n_alone = alone["n_present"] + alone["n_absent"]
+    assert both["n_present"] + both["n_absent"] == 2 * n_alone
+    assert 0.1 < alone["threshold"] < 0.7 < both["threshold"] <= 0.9

@@ -20,6 +20,8 @@ finetune:
   data: [data/train, data/wrist, data/shift, data/shift_shapes, data/shift_shapes_wrist]
   max_scenes: 1200        # of each folder
   val_data: [data/val_shift_shapes, data/val_shift_wrist]
+  # the presence threshold fitted on the shifted training worlds too, not the easy one alone
+  calibrate_data: [data/shift_shapes]
   zoom_max: 2.0
   p_zoom: 0.5
   sensor: true

@@ -190,7 +190,8 @@ def sample_query(
     r = rng.random()
     if kind == "absent" or (kind is None and r < p_absent):
         return absent_query(objs, vocab, split, rng)
-    vis = np.flatnonzero(objs.visible).tolist()
+    # objects no trained word names (a shifted world's distractors) are never named
+    vis = [int(i) for i in np.flatnonzero(objs.visible) if objs.cls[i] in vocab.classes]
     if not vis:
         return None
     if kind == "relation" or (kind is None and r < p_absent + p_relation):

@@ -206,3 +206,24 @@ def test_shipped_vocabulary_holds_out_no_orange_or_green_word():
     held = set(VOCAB.held_out_words())
     assert not held & {"amber", "lime", "tangerine", "emerald", "olive"}
     assert {"crimson", "navy", "golden", "violet", "ivory", "dark"} <= held
+
+
+def test_objects_no_trained_word_names_are_never_named():
+    """A shifted world's distractors (a stapler, a phone) stand in the scene; no query of any
+    kind names them, and the ones that name a trained object still come."""
+    rng = np.random.default_rng(5)
+    cls = ("stapler", "mug", "phone", "mug", "bowl", "stapler")
+    col = ("red", "red", "black", "blue", "white", "green")
+    xy = rng.uniform(-0.3, 0.3, (len(cls), 2))
+    objs = SceneObjects(cls, col, np.c_[xy, np.full(len(cls), 0.05)], np.full((len(cls), 3), 0.06),
+                        np.ones(len(cls), bool))  # fmt: skip
+    named = 0
+    for seed in range(200):
+        for kind in (None, *KINDS):
+            q = sample_query(objs, VOCAB, "train", np.random.default_rng(seed), kind=kind)
+            if q is None:
+                continue
+            assert "stapler" not in q.text and "phone" not in q.text
+            assert not {cls[i] for i in q.positives} & {"stapler", "phone"}
+            named += bool(q.positives)
+    assert named > 300

@@ -7,7 +7,6 @@ image), BCE on the presence logit.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,13 +71,10 @@ def view_sample(
     store: ViewStore, s: int, v: int, vocab: Vocabulary, split: str, rng, p_absent: float = 0.15
 ):
     """(text, target (H, W) float32, present) or None."""
-    o = store.view_objects(s, v)
-    # objects no trained word names (a shifted world's distractors) are never a target
-    known = np.array([c in vocab.classes for c in o.cls], bool)
-    if not known.all():
-        o = dataclasses.replace(o, visible=o.visible & known)
+    # objects no trained word names (a shifted world's distractors) are never a target:
+    # sample_query skips them
     q = sample_query(
-        o,
+        store.view_objects(s, v),
         vocab,
         split,
         rng,

@@ -23,10 +23,13 @@ import torch
 from perception.backbones.sim_backbone import TEXT_TABLE
 from perception.backbones.text import MiniLMTextEncoder, canonical_phrases, write_feature_table
 from perception.localizer import DEFAULT_BACKBONE_CKPT
-from perception.training.stages import BACKBONE_FILE, _backbone_presence
+from perception.training.stages import (
+    BACKBONE_FILE,
+    PRESENCE_KEYS,
+    _backbone_presence,
+    with_presence,
+)
 from perception.training.vocab import load_vocabulary
-
-PRESENCE_KEYS = ("presence_rule", "presence_threshold", "presence_thresholds")
 
 
 def main() -> int:
@@ -43,9 +46,9 @@ def main() -> int:
     blob = torch.load(src / BACKBONE_FILE, map_location="cpu", weights_only=True)
     if args.thresholds_from:
         other = torch.load(args.thresholds_from, map_location="cpu", weights_only=True)
-        blob.update({k: other[k] for k in PRESENCE_KEYS if k in other})
+        blob = with_presence(blob, {k: other[k] for k in PRESENCE_KEYS if k in other})
     else:
-        blob.update(_backbone_presence(src / "metrics.json"))
+        blob = with_presence(blob, _backbone_presence(src / "metrics.json"))
     shipped = load_vocabulary().trained_words()
     blob.setdefault("vocabulary", shipped)  # files written before checkpoints stored it
     out = Path(args.out)

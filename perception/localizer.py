@@ -34,11 +34,18 @@ from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pix
 from perception.modeling.world_pe import token_positions
 from perception.presence import (
     INSTANCE_CONSENSUS,
+    INSTANCE_RULES,
     PresenceCalibration,
     backbone_presence,
     decoder_presence,
 )
-from perception.proposals import Proposal, merge_proposals, split_components, split_queries
+from perception.proposals import (
+    Proposal,
+    merge_proposals,
+    present_proposals,
+    split_components,
+    split_queries,
+)
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
@@ -337,10 +344,10 @@ class Localizer:
 
     @property
     def _reads_instances(self) -> bool:
-        """Presence is read from the 3D instances (the instance-consensus rule), not from a
-        part's outputs: the backbone's rule, or a decoder calibrated through the Localizer."""
+        """Presence is read from the 3D instances (an instance rule), not from a part's
+        outputs alone: the backbone's rule, or a decoder calibrated through the Localizer."""
         cal = self.calibration
-        return cal is not None and cal.rule == INSTANCE_CONSENSUS
+        return cal is not None and cal.rule in INSTANCE_RULES
 
     @property
     def calibration(self) -> PresenceCalibration | None:
@@ -395,15 +402,23 @@ class Localizer:
         """What the backbone is asked for one object phrase: its object words as written, with
         the words it was not trained on read by the lexicon ("crimson cup" -> "red mug"; the
         words its training queries used, so its features are those it learnt); every class
-        with the colour for a generic head ("the red one"); the words as written for an open
-        vocabulary."""
+        with the colour for a generic head ("the red one") and every class a shared word names
+        ("the tin": can, canister); the words as written for an open vocabulary. One phrase
+        per entry of ``self.phrase_labels(phrase)``."""
         if self.words.open:
             return [phrase.surface or "object"]
-        if phrase.head is not None:
+        if len(phrase.heads) == 1:
             return [self._trained_words(phrase.surface, phrase)]
         colour = phrase.colour_meaning
         word = "" if colour is None else self._trained_words(colour.word, phrase)
-        return [" ".join(w for w in (word, c) if w) for c in self.words.classes]
+        return [" ".join(w for w in (word, c) if w) for c in self.phrase_labels(phrase)]
+
+    def phrase_labels(self, phrase: ObjectPhrase) -> tuple[str, ...]:
+        """The class each of ``backbone_phrases(phrase)`` asks for: the head's classes, or every
+        class for a generic head."""
+        if self.words.open or len(phrase.heads) == 1:
+            return (phrase.head or "object",)
+        return phrase.heads or self.words.classes
 
     def _trained_words(self, text: str, phrase: ObjectPhrase) -> str:
         """``text`` in the backbone's trained words: unchanged when the parse read every word
@@ -417,16 +432,25 @@ class Localizer:
         return self.rewrite(text).phrase
 
     def _propose_phrase(
-        self, state: _CaptureState, phrase: ObjectPhrase, qualifier_index: int, timings: dict
+        self,
+        state: _CaptureState,
+        phrase: ObjectPhrase,
+        qualifier_index: int,
+        timings: dict,
+        threshold: float | None = None,
     ) -> Proposal:
-        """One object phrase's instances; a generic head unites its classes' instances."""
+        """One object phrase's instances; a generic head (or a word naming several classes)
+        unites its classes' instances. With ``threshold``, a class whose own presence is below
+        it adds no instances: by the calibrated rule it is not on the table, so its weak
+        false positives must not become "the smallest thing"."""
         phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
             for p in phrases
         ]
         if len(props) > 1:
-            return merge_proposals(props, list(self.words.classes))  # a generic head's classes
+            props, labels = present_proposals(props, list(self.phrase_labels(phrase)), threshold)
+            return merge_proposals(props, labels)
         prop = props[0]
         if (
             self.config.class_competition
@@ -473,7 +497,7 @@ class Localizer:
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
         targets, presence, probs, model_probs, labels = self._propose_phrase(
-            state, parsed.target, qualifier_index, timings
+            state, parsed.target, qualifier_index, timings, threshold
         )
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []
@@ -481,7 +505,7 @@ class Localizer:
             seen: dict[ObjectPhrase, list[Instance]] = {}
             for ref in parsed.relation.references:
                 if ref not in seen:
-                    r_inst, r_presence, *_ = self._propose_phrase(state, ref, 0, timings)
+                    r_inst, r_presence, *_ = self._propose_phrase(state, ref, 0, timings, threshold)
                     seen[ref] = r_inst if r_presence >= threshold else []
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])

@@ -59,6 +59,19 @@ def merge_proposals(props: list[Proposal], labels: list[str]) -> Proposal:
     )
 
 
+def present_proposals(
+    props: list[Proposal], labels: list[str], threshold: float | None
+) -> tuple[list[Proposal], list[str]]:
+    """The phrases of a many-class query ("the smallest thing", "the tin": can or canister)
+    whose own presence reaches ``threshold``, with their labels: a class the calibrated rule
+    calls absent brings no candidates. All of them when none does (the merged presence then
+    reports not found) or without a threshold."""
+    if threshold is None or not any(p.presence >= threshold for p in props):
+        return props, labels
+    keep = [i for i, p in enumerate(props) if p.presence >= threshold]
+    return [props[i] for i in keep], [labels[i] for i in keep]
+
+
 def split_components(
     probs: np.ndarray,
     view_presence: np.ndarray,

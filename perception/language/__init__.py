@@ -56,5 +56,6 @@ def describe(substitutions) -> list[str]:
     for s in substitutions:
         d = s._asdict() if hasattr(s, "_asdict") else dict(s)
         via = str(d["via"]).removeprefix("wordnet:")
-        out.append(f"read {d['word']!r} as {d['concept']!r} (WordNet: via {via!r})")
+        concepts = " or ".join(repr(c) for c in (d["concept"], *d.get("also", ())))
+        out.append(f"read {d['word']!r} as {concepts} (WordNet: via {via!r})")
     return out

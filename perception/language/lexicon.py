@@ -13,7 +13,9 @@ word's synset, each similar-to step between adjectives and each derivation step 
 "amber" <-> noun "amber") ``step``; one hyponym step down (the trained word is a kind of the
 query word: "block" -> "cube") ``down``; a word's later WordNet senses add ``sense`` per rank.
 No sibling paths (up then down): "lime" is not "lemon". The best concept must beat every other
-concept by ``margin``, otherwise the word is ambiguous and stays as it is.
+concept by ``margin``, otherwise the word is ambiguous and stays as it is, unless it is a
+near-synonym (cost at most ``shared_max``) of each tied object concept: WordNet's "tin" is both
+a can and a canister, so it names either one (``Substitution.also``) and the scene decides.
 """
 
 from __future__ import annotations
@@ -41,7 +43,9 @@ class LexiconConfig:
     """step: cost of one hypernym / similar-to / derivation step; down: cost of the one allowed
     hyponym step; sense: added per rank of the query word's sense (0 = most frequent);
     max_cost: a worse match is no match; max_up: hypernym steps at most; margin: the best
-    concept's lead over the runner-up concept."""
+    concept's lead over the runner-up concept; shared_max: a word tied between concepts names
+    all of them when its best match costs at most this (a synonym of each, not a broader word:
+    "container" is a box, a can and a glass, and stays refused)."""
 
     step: float = 1.0
     down: float = 1.5
@@ -49,9 +53,10 @@ class LexiconConfig:
     max_cost: float = 2.5
     max_up: int = 2
     margin: float = 0.3
+    shared_max: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("step", "down", "sense", "max_cost", "margin"):
+        for name in ("step", "down", "sense", "max_cost", "margin", "shared_max"):
             if getattr(self, name) < 0:
                 raise ValueError(f"LexiconConfig.{name} must be >= 0")
         if self.max_up < 0:
@@ -60,12 +65,14 @@ class LexiconConfig:
 
 class Substitution(NamedTuple):
     """One rewritten word: the query's word(s), the concept it now names, the trained word it
-    matched in WordNet, and the match cost (0 = synonym)."""
+    matched in WordNet, the match cost (0 = synonym), and the other concepts it names as well
+    (a synonym of several: "tin" -> can, also canister)."""
 
     word: str
     concept: str
     via: str
     cost: float
+    also: tuple[str, ...] = ()
 
 
 class Rewrite(NamedTuple):
@@ -143,12 +150,18 @@ class Lexicon:
                         if concept not in best or total < best[concept][0]:
                             best[concept] = (total, via)
         result = None
-        ranked = sorted(best.items(), key=lambda kv: kv[1][0])
+        order = {c: i for i, c in enumerate(self.concepts)}  # ties: the vocabulary's order
+        ranked = sorted(best.items(), key=lambda kv: (kv[1][0], order[kv[0]]))
         if ranked and ranked[0][1][0] <= self.config.max_cost:
-            lead = ranked[1][1][0] - ranked[0][1][0] if len(ranked) > 1 else float("inf")
+            concept, (cost, via) = ranked[0]
+            lead = ranked[1][1][0] - cost if len(ranked) > 1 else float("inf")
+            tied = tuple(c for c, (k, _) in ranked[1:] if k - cost < self.config.margin)
             if lead >= self.config.margin:
-                concept, (cost, via) = ranked[0]
                 result = Substitution(word, concept, via, round(cost, 3))
+            elif cost <= self.config.shared_max and all(
+                self.kinds[c] == "object" for c in (concept, *tied)
+            ):  # a colour between two colours says nothing checkable: stays refused
+                result = Substitution(word, concept, via, round(cost, 3), tied)
         self._word_cache[word] = result
         return result
 

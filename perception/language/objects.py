@@ -104,8 +104,9 @@ class ObjectWords:
                     kind = self.lexicon.kinds[s.concept]
                     plural = self._is_plural(word, kind)
                     out = WordMeaning(
-                        word, s.concept, kind, f"wordnet:{s.via}", s.cost, False, plural
-                    )
+                        word, s.concept, kind, f"wordnet:{s.via}", s.cost, False, plural,
+                        also=s.also,
+                    )  # fmt: skip
         self._cache[word] = out
         return out
 

@@ -38,7 +38,8 @@ class WordMeaning(NamedTuple):
     class it names (the word itself for an open vocabulary); kind: colour | object; via: the
     trained word it matched ('' when it is one, 'wordnet:<word>' through the lexicon, 'open');
     direct: a trained word; plural: a plural form; open: an open-vocabulary noun; modifier: an
-    object word before the head, dropped ("dish" in "dish plate")."""
+    object word before the head, dropped ("dish" in "dish plate"); also: the other classes it
+    names as well (WordNet's "tin" is a can and a canister: either one is the target)."""
 
     word: str
     concept: str
@@ -49,6 +50,7 @@ class WordMeaning(NamedTuple):
     plural: bool = False
     open: bool = False
     modifier: bool = False
+    also: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,15 @@ class ObjectPhrase:
     @property
     def head_meaning(self) -> WordMeaning | None:
         return next((m for m in self.meanings if m.kind == "object" and not m.modifier), None)
+
+    @property
+    def heads(self) -> tuple[str, ...]:
+        """Every class the head names: the head, then the others its word names as well (()
+        for a generic head)."""
+        if self.head is None:
+            return ()
+        m = self.head_meaning
+        return (self.head, *(() if m is None else m.also))
 
     @property
     def colour_meaning(self) -> WordMeaning | None:

@@ -44,6 +44,27 @@ def fit_rules(vals: dict, y: np.ndarray, half: np.ndarray, margin: bool = False)
     return res
 
 
+def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, iters: int = 50) -> np.ndarray:
+    """Class-balanced logistic regression by Newton's method: x (n, d) features, y (n,) bool ->
+    (d + 1,) weights (bias first) of P(y) = sigmoid(w0 + x @ w[1:]); both classes weigh alike,
+    as the balanced accuracy the thresholds maximise does."""
+    X = np.c_[np.ones(len(x)), x].astype(np.float64)
+    yf = y.astype(np.float64)
+    sw = np.where(y, 0.5 / max(int(y.sum()), 1), 0.5 / max(int((~y).sum()), 1))
+    w = np.zeros(X.shape[1])
+    reg = l2 * np.eye(X.shape[1])
+    reg[0, 0] = 0.0  # the bias is not shrunk
+    for _ in range(iters):
+        p = 1.0 / (1.0 + np.exp(-np.clip(X @ w, -60, 60)))
+        grad = X.T @ (sw * (p - yf)) + reg @ w
+        hess = (X * (sw * p * (1 - p))[:, None]).T @ X + reg
+        step = np.linalg.solve(hess, grad)
+        w -= step
+        if np.abs(step).max() < 1e-8:
+            break
+    return w
+
+
 def best_rule(res: dict) -> dict:
     """fit_rules' result -> {"rule", "threshold", "heldout_balanced_acc", "rules"}: the rule of
     best held-out balanced accuracy."""

@@ -5,14 +5,15 @@ the Localizer itself: without a decoder (the shipped default), or with a GASA de
 Captures: every scene's 4 rig views, and its 4 free viewpoints (datagen's random cameras,
 closer and narrower, as a wrist camera sees), so the rule holds for fixed and moving cameras
 alike (a consensus over views, say, suits a rig whose views all see the table, not a wrist).
-Rules: ``mask_max`` (calibrate.py: the backbone's most confident pixel) and
+Rules: ``mask_max`` (calibrate.py: the backbone's most confident pixel),
 ``instance_consensus`` (the best 3D instance's multi-view consensus score: the mean over views
-of its member confidence, so an object is there when most views see it confidently). Queries
-of every kind (training phrasing, the rig views) label their target phrase present or absent;
-a relation's reference phrase counts as one more present phrase, since the Localizer gates it
-too. Each rule's threshold maximises balanced accuracy on half the phrases (midway between the
-values on either side of the cut) and is scored on the other half; the best rule goes into the
-shipped backbone checkpoint.
+of its member confidence, so an object is there when most views see it confidently) and
+``mask_and_consensus`` (a logistic model of both, its weights fitted on the threshold's half).
+Queries of every kind (training phrasing, the rig views) label their target phrase present or
+absent; a relation's reference phrase counts as one more present phrase, since the Localizer
+gates it too. Each rule's threshold maximises balanced accuracy on half the phrases (midway
+between the values on either side of the cut) and is scored on the other half; the best rule
+goes into the shipped backbone checkpoint.
 """
 
 from __future__ import annotations
@@ -24,9 +25,15 @@ import numpy as np
 
 from perception.geometry import build_provider
 from perception.localizer import Localizer, LocalizerConfig
-from perception.presence import INSTANCE_CONSENSUS, presence_value
+from perception.presence import (
+    INSTANCE_CONSENSUS,
+    MASK_AND_CONSENSUS,
+    combined_presence,
+    presence_logit,
+    presence_value,
+)
 from perception.spatial.parser import parse_query
-from perception.training.calibrate import best_rule, fit_rules
+from perception.training.calibrate import best_rule, fit_logistic, fit_rules
 from perception.training.data import ShardStore
 from perception.training.eval_query import RIG_VIEWS, scene_capture
 from perception.training.queries import KINDS, sample_query
@@ -62,6 +69,7 @@ def calibrate_backbone_presence(
     instances=None,
     vocab=None,
     more_roots=(),
+    keep_samples: bool = False,
 ) -> dict:
     """-> {"rule", "threshold", "heldout_balanced_acc", "rules": {rule: (thr, acc)},
     "n_present", "n_absent"} (phrases), and where the free views were used, "rig_thresholds"
@@ -72,7 +80,8 @@ def calibrate_backbone_presence(
     runs (its instances' consensus), with ``instances`` (an InstanceConfig) if given. vocab:
     the query vocabulary (default ``scenes/objects.yaml``'s trained classes). more_roots: more
     datagen folders read as data_root is (rig views fixed, free views moving; shifted worlds'
-    training scenes), their samples pooled with the others."""
+    training scenes), their samples pooled with the others. keep_samples: also return every
+    phrase's values ("samples": {rule: [...], "present": [...], "moving": [...]}) for study."""
     from tqdm import tqdm
 
     vocab = load_vocabulary() if vocab is None else vocab
@@ -123,14 +132,35 @@ def calibrate_backbone_presence(
                 f"presence calibration needs present and absent phrases in both halves; got "
                 f"{int(ya.sum())} present, {int((~ya).sum())} absent: use more scenes"
             )
-    res = fit_rules({r: np.array(vals[r]) for r in LOCALIZER_RULES}, ya, half, margin=True)
+    rule_vals = {r: np.array(vals[r]) for r in LOCALIZER_RULES}
+    # both values in one logistic model, its weights fitted on the same half as thresholds
+    weights = combined_weights(rule_vals["mask_max"], rule_vals[INSTANCE_CONSENSUS], ya, half)
+    rule_vals[MASK_AND_CONSENSUS] = np.array([
+        combined_presence(weights, m, c)
+        for m, c in zip(rule_vals["mask_max"], rule_vals[INSTANCE_CONSENSUS], strict=True)
+    ])  # fmt: skip
+    res = fit_rules(rule_vals, ya, half, margin=True)
     out = {**best_rule(res), "n_present": int(ya.sum()), "n_absent": int((~ya).sum())}
+    if out["rule"] == MASK_AND_CONSENSUS:
+        out["weights"] = [float(w) for w in weights]
     # a moving camera (a wrist scan: closer, narrower views) sees objects less confidently
     # than the fixed rig: the chosen rule's own threshold on the free views alone
     mv = np.array(moving)
     if mv.any() and ya[mv].any() and not ya[mv].all():
         rule = out["rule"]
-        sub = fit_rules({rule: np.array(vals[rule])[mv]}, ya[mv], half[mv], margin=True)[rule]
+        sub = fit_rules({rule: rule_vals[rule][mv]}, ya[mv], half[mv], margin=True)[rule]
         out["rig_thresholds"] = {"wrist": sub[0]}
         out["rig_heldout_balanced_acc"] = {"wrist": sub[1]}
+    if keep_samples:
+        out["samples"] = {**vals, "present": y, "moving": moving}
     return out
+
+
+def combined_weights(mask_max, consensus, present, half) -> tuple[float, float, float]:
+    """The mask_and_consensus rule's (w0, w1, w2), fitted on the ``half`` samples: (n,) values
+    of both rules and whether the phrase's object was there."""
+    x = np.c_[
+        [presence_logit(v) for v in mask_max[half]], [presence_logit(v) for v in consensus[half]]
+    ]
+    w = fit_logistic(x, present[half])
+    return float(w[0]), float(w[1]), float(w[2])

@@ -226,6 +226,9 @@ def run_calibrate(cfg) -> dict:
     blob = torch.load(path, map_location="cpu", weights_only=True)
     blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])
     blob.pop("presence_thresholds", None)
+    blob.pop("presence_weights", None)
+    if cal.get("weights"):
+        blob["presence_weights"] = list(cal["weights"])
     if "rig_thresholds" in cal:
         blob["presence_thresholds"] = cal["rig_thresholds"]
     torch.save(blob, path)
@@ -284,6 +287,17 @@ def _wrist_data(cfg) -> Path | None:
     return None
 
 
+PRESENCE_KEYS = ("presence_rule", "presence_threshold", "presence_thresholds", "presence_weights")
+
+
+def with_presence(blob: dict, presence: dict) -> dict:
+    """A checkpoint blob with its presence keys replaced by ``presence``'s (a rule's stale
+    thresholds or weights never outlive it)."""
+    if not presence:
+        return blob
+    return {**{k: v for k, v in blob.items() if k not in PRESENCE_KEYS}, **presence}
+
+
 def _backbone_presence(metrics_path: Path) -> dict:
     """The calibrated presence rule of the Localizer without a decoder (run_calibrate_backbone's
     result in pretrain/metrics.json); {} when there is none."""
@@ -295,6 +309,8 @@ def _backbone_presence(metrics_path: Path) -> dict:
     if not cal:
         return {}
     out = {"presence_rule": cal["rule"], "presence_threshold": float(cal["threshold"])}
+    if cal.get("weights"):
+        out["presence_weights"] = [float(w) for w in cal["weights"]]
     if cal.get("rig_thresholds"):
         out["presence_thresholds"] = {k: float(v) for k, v in cal["rig_thresholds"].items()}
     return out
@@ -335,7 +351,7 @@ def run_ship(cfg) -> None:
         print(f"shipped the decoder for {cfg.backbone.name} to {cfg.ship}")
         return
     bb = torch.load(backbone_dir(cfg) / BACKBONE_FILE, weights_only=True)
-    bb.update(_backbone_presence(backbone_dir(cfg) / "metrics.json"))
+    bb = with_presence(bb, _backbone_presence(backbone_dir(cfg) / "metrics.json"))
     # the words its training queries used (stored since classes: all; older files: the recipe's)
     bb.setdefault("vocabulary", recipe_vocabulary(cfg).trained_words())
     torch.save(bb, cfg.ship / BACKBONE_FILE)

@@ -229,6 +229,56 @@ def test_instance_consensus_presence_is_the_best_instances_multi_view_score():
     assert single.status == "not_found" and single.presence_prob == pytest.approx(0.5, abs=0.02)
 
 
+def test_mask_and_consensus_presence_weighs_both_values():
+    import dataclasses
+
+    import torch
+
+    from perception.presence import MASK_AND_CONSENSUS, combined_presence, presence_value
+
+    bb, loc, cap = _consensus_localizer(2)
+    weights = (-1.0, 0.6, 0.8)
+    bb.presence = PresenceCalibration(MASK_AND_CONSENSUS, 0.5, weights=weights)
+    real = bb.condition
+
+    def blob_in_one_view(image, text):  # confident in view 0 only: consensus about 0.5
+        out = real(image, text)
+        logits = torch.full_like(out.mask_logits, -10.0)
+        logits[0, 10:15, 10:15] = 10.0
+        return dataclasses.replace(out, mask_logits=logits)
+
+    bb.condition = blob_in_one_view
+    r = loc.locate(cap, "the box")
+    out = blob_in_one_view(loc.set_capture(cap).image_feats, bb.encode_text("box").select(0))
+    m = presence_value("mask_max", out.presence_logit, None, None, out.mask_logits)
+    want = combined_presence(weights, m, r.candidates[0].score)
+    assert r.presence_prob == pytest.approx(want)
+    assert want != pytest.approx(r.candidates[0].score) and want != pytest.approx(m)
+    assert (r.status == "found") == (want >= 0.5)
+
+
+def test_presence_weights_belong_to_the_combined_rule_only():
+    from perception.presence import MASK_AND_CONSENSUS
+
+    with pytest.raises(ValueError, match="3"):
+        PresenceCalibration(MASK_AND_CONSENSUS, 0.5)
+    with pytest.raises(ValueError, match="weights"):
+        PresenceCalibration("mask_max", 0.5, weights=(1.0, 1.0, 1.0))
+    blob = {"presence_rule": MASK_AND_CONSENSUS, "presence_threshold": 0.4,
+            "presence_weights": [0.1, 0.2, 0.3]}  # fmt: skip
+    assert PresenceCalibration.from_checkpoint(blob).weights == (0.1, 0.2, 0.3)
+
+
+def test_new_presence_keys_replace_every_old_one():
+    from perception.training.stages import with_presence
+
+    old = {"model": 1, "presence_rule": "mask_and_consensus", "presence_weights": [1, 2, 3],
+           "presence_thresholds": {"wrist": 0.3}}  # fmt: skip
+    new = with_presence(old, {"presence_rule": "mask_max", "presence_threshold": 0.7})
+    assert new == {"model": 1, "presence_rule": "mask_max", "presence_threshold": 0.7}
+    assert with_presence(old, {}) is old  # nothing calibrated: the blob as it was
+
+
 def test_instances_below_the_presence_threshold_are_no_selection_candidates():
     import dataclasses
 

@@ -29,6 +29,8 @@ SYNSETS = [
     ("flask", "n", 6, ["flask"], [("@", "bottle")]),
     ("box", "n", 6, ["box"], [("@", "vessel"), ("~", "carton")]),
     ("carton", "n", 6, ["carton"], [("@", "box")]),
+    ("can", "n", 6, ["can", "tin", "tin_can"], [("@", "vessel")]),  # "tin" names two synsets
+    ("canister", "n", 6, ["canister", "tin"], [("@", "vessel")]),
     ("dish", "n", 6, ["dish"], [("@", "vessel"), ("~", "bowl"), ("~", "plate")]),
     ("bowl", "n", 6, ["bowl"], [("@", "dish")]),
     ("plate", "n", 6, ["plate"], [("@", "dish")]),

@@ -138,3 +138,23 @@ def test_describe_reads_substitutions_and_their_json(lexicon):
     lines = describe(subs)
     assert lines == describe([s._asdict() for s in subs])  # episode.json holds the dicts
     assert lines[0].startswith("read 'crimson' as 'red'") and "'bottle'" in lines[1]
+
+
+def test_a_synonym_of_two_trained_classes_names_both(wordnet_root):
+    vocab = {"object": {"can": ["can"], "canister": ["canister"], "bowl": ["bowl"],
+                        "plate": ["plate"]}}  # fmt: skip
+    lex = Lexicon(vocab, WordNet(wordnet_root))
+    s = lex.match("tin")  # WordNet's tin is a can (first sense) and a canister
+    assert (s.concept, s.also, s.via) == ("can", ("canister",), "can")
+    assert s.cost == pytest.approx(0.0)
+    # a broader word tied between classes ("dish": a bowl, a plate) is a synonym of neither
+    assert lex.match("dish") is None
+    wide = Lexicon(vocab, WordNet(wordnet_root), LexiconConfig(shared_max=2.0))
+    assert wide.match("dish").also == ("plate",)  # what shared_max decides
+    # a clear winner has no alternatives
+    assert Lexicon({"object": {"can": ["can"]}}, WordNet(wordnet_root)).match("tin").also == ()
+
+
+def test_a_colour_tied_between_two_colours_stays_unread(wordnet_root):
+    vocab = {"colour": {"red": ["red"], "maroon": ["scarlet"]}}  # crimson: red and scarlet
+    assert Lexicon(vocab, WordNet(wordnet_root)).match("crimson") is None

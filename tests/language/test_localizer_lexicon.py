@@ -181,3 +181,22 @@ def test_locate_cli_says_how_it_read_unseen_words(tmp_path, wordnet_root, monkey
     monkeypatch.setattr("perception.language.wordnet.DEFAULT_ROOTS", ())
     assert main([*args, "--lexicon", "wordnet"]) == 2
     assert "wordnet-base" in capsys.readouterr().err
+
+
+def test_a_word_naming_two_classes_asks_the_backbone_for_both(backbone, wordnet_root):
+    from perception.geometry import build_provider
+    from perception.language import describe
+
+    vocab = {"colour": {"red": ["red"]}, "object": {"can": ["can"], "canister": ["canister"]}}
+    rec = _Recording(backbone)
+    rec.vocabulary = vocab
+    lex = Lexicon(vocab, WordNet(wordnet_root))
+    loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(), lex)
+    r = loc.locate(_capture(), "grab the red tin")
+    assert rec.texts == ["red can", "red canister"]  # either class may be the target
+    assert r.parsed.target.heads == ("can", "canister")
+    assert describe(r.to_json()["substitutions"]) == [
+        "read 'tin' as 'can' or 'canister' (WordNet: via 'can')"
+    ]
+    if r.found:
+        assert r.chosen_class in ("can", "canister")

@@ -187,3 +187,44 @@ def test_more_training_folders_are_pooled_into_one_fit(synth_data, small_backbon
     n_alone = alone["n_present"] + alone["n_absent"]
     assert both["n_present"] + both["n_absent"] == 2 * n_alone
     assert 0.1 < alone["threshold"] < 0.7 < both["threshold"] <= 0.9
+
+
+def test_two_weak_signals_are_combined_when_together_they_separate_better(
+    synth_data, small_backbone, monkeypatch
+):
+    from perception.presence import MASK_AND_CONSENSUS, combined_presence
+    from perception.training.data import ShardStore
+    from perception.training.eval_query import RIG_VIEWS
+
+    named = {}
+    for k in range(len(ShardStore(synth_data))):
+        for scene in ShardStore(synth_data).scenes(k):
+            named.update(_named_phrases(scene, RIG_VIEWS))
+    rng = np.random.default_rng(0)
+
+    def values(loc, capture, phrase):  # logits a, b: a is noise, b = s - a; a + b tells presence
+        s = 2.0 if phrase in named[capture.views[0].rgb.tobytes()] else -2.0
+        a = rng.normal(0.0, 2.0)
+        b = s - a + rng.normal(0.0, 0.3)
+        sig = lambda z: float(1.0 / (1.0 + np.exp(-z)))  # noqa: E731
+        return {"mask_max": sig(a), cl.INSTANCE_CONSENSUS: sig(b)}
+
+    monkeypatch.setattr(cl, "localizer_presence_values", values)
+    res = cl.calibrate_backbone_presence(small_backbone(), synth_data, n_scenes=7, seeds=(0, 1, 2))
+    assert res["rule"] == MASK_AND_CONSENSUS
+    single = max(res["rules"]["mask_max"][1], res["rules"][cl.INSTANCE_CONSENSUS][1])
+    assert res["heldout_balanced_acc"] > 0.95 and res["heldout_balanced_acc"] > single + 0.05
+    w0, w1, w2 = res["weights"]
+    assert w1 > 0 and w2 > 0 and abs(w1 - w2) < 0.3 * max(w1, w2)  # both count, about alike
+    assert combined_presence(res["weights"], 0.9, 0.9) > combined_presence(res["weights"], 0.1, 0.1)
+
+
+def test_fit_logistic_finds_the_separating_direction():
+    from perception.training.calibrate import fit_logistic
+
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(400, 2))
+    y = x[:, 0] - 2 * x[:, 1] + 0.5 > 0
+    w = fit_logistic(x, y)
+    assert np.mean((np.c_[np.ones(400), x] @ w > 0) == y) > 0.97
+    assert w[1] > 0 > w[2] and abs(w[2] / w[1] + 2) < 0.5

@@ -10,6 +10,12 @@ and thresholds of another checkpoint instead (e.g. the shipped ones).
     python benchmarks/stage_backbone.py runs/finetune_shift/finetune runs/finetune_shift/stage
     python benchmarks/stage_backbone.py runs/finetune_shift/finetune DIR \\
         --thresholds-from perception/checkpoints/sim_backbone.pt
+
+``--pair-decoder`` ships a backbone into a folder whose decoder was trained on the backbone
+there before: that one is kept for the decoder (``gasa_backbone.pt``, float16), e.g.
+
+    python benchmarks/stage_backbone.py runs/finetune_all/finetune perception/checkpoints \\
+        --pair-decoder
 """
 
 from __future__ import annotations
@@ -25,11 +31,36 @@ from perception.backbones.text import MiniLMTextEncoder, canonical_phrases, writ
 from perception.localizer import DEFAULT_BACKBONE_CKPT
 from perception.training.stages import (
     BACKBONE_FILE,
+    DECODER_FILE,
     PRESENCE_KEYS,
     _backbone_presence,
     with_presence,
 )
 from perception.training.vocab import load_vocabulary
+
+DECODER_BACKBONE_FILE = "gasa_backbone.pt"
+
+
+def pair_decoder(folder: Path) -> None:
+    """Before ``folder``'s backbone is replaced: keep it, in float16, as the backbone of the
+    folder's decoder (whose features are that backbone's) and write its name into the decoder
+    checkpoint (``backbone_file``, read by perception.modeling.build.decoder_backbone_file)."""
+    dec_path, bb_path = folder / DECODER_FILE, folder / BACKBONE_FILE
+    if not dec_path.is_file() or not bb_path.is_file():
+        raise SystemExit(f"error: --pair-decoder needs {dec_path} and {bb_path}")
+    dec = torch.load(dec_path, map_location="cpu", weights_only=True)
+    if dec.get("backbone_file"):
+        print(f"{dec_path} already names its backbone {dec['backbone_file']}")
+        return
+    bb = torch.load(bb_path, map_location="cpu", weights_only=True)
+    bb["state_dict"] = {
+        k: v.half() if v.is_floating_point() else v for k, v in bb["state_dict"].items()
+    }
+    bb["stored_dtype"] = "float16"
+    torch.save(bb, folder / DECODER_BACKBONE_FILE)
+    dec["backbone_file"] = DECODER_BACKBONE_FILE
+    torch.save(dec, dec_path)
+    print(f"kept {bb_path} as {folder / DECODER_BACKBONE_FILE} for {dec_path}")
 
 
 def main() -> int:
@@ -38,6 +69,12 @@ def main() -> int:
     ap.add_argument("out", help="checkpoint folder to write")
     ap.add_argument(
         "--thresholds-from", default=None, help="a checkpoint whose presence keys to use"
+    )
+    ap.add_argument(
+        "--pair-decoder",
+        action="store_true",
+        help=f"OUT's {DECODER_FILE} keeps the backbone it was trained on: OUT's old "
+        f"{BACKBONE_FILE} becomes {DECODER_BACKBONE_FILE} (float16) and the decoder names it",
     )
     args = ap.parse_args()
     src = Path(args.run_dir)
@@ -53,6 +90,8 @@ def main() -> int:
     blob.setdefault("vocabulary", shipped)  # files written before checkpoints stored it
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.pair_decoder:
+        pair_decoder(out)
     torch.save(blob, out / BACKBONE_FILE)
     if blob["vocabulary"] == shipped:
         shutil.copy2(DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE), out / TEXT_TABLE)

@@ -127,21 +127,25 @@ def fit_support_plane(
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) < 50:
         return None
-    best_inl, best = 0, None
-    for _ in range(iters):
-        s = pts[rng.choice(len(pts), 3, replace=False)]
-        n = np.cross(s[1] - s[0], s[2] - s[0])
-        nn = np.linalg.norm(n)
-        if nn < 1e-9:
-            continue
-        n /= nn
-        inl = np.abs(pts @ n - n @ s[0]) < tol_m
-        c = int(inl.sum())
-        if c > best_inl:
-            best_inl, best = c, (n, inl)
-    if best is None:
+    # the hypotheses are drawn one by one (the generator's stream as before) and scored all
+    # at once: one (N, iters) matmul instead of a loop of dot products
+    s = np.stack([pts[rng.choice(len(pts), 3, replace=False)] for _ in range(iters)])
+    a, b = s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]
+    n = np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                  a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)  # fmt: skip
+    nn = np.linalg.norm(n, axis=1)
+    ok = nn >= 1e-9
+    if not ok.any():
         return None
-    n, inl = best
+    n, s0 = n[ok] / nn[ok, None], s[ok, 0]
+    dist = pts @ n.T  # (N, iters), in place from here: this is most of the fit's time
+    dist -= np.einsum("ij,ij->i", n, s0)
+    np.abs(dist, out=dist)
+    counts = np.count_nonzero(dist < tol_m, axis=0)
+    k = int(np.argmax(counts))  # the first best, as the loop kept it
+    if counts[k] == 0:
+        return None
+    inl = np.abs(pts @ n[k] - n[k] @ s0[k]) < tol_m
     q = pts[inl]  # least-squares refit on the inliers
     c0 = q.mean(axis=0)
     _, _, vt = np.linalg.svd(q - c0, full_matrices=False)

@@ -29,7 +29,7 @@ from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
 from perception.language.parse import CommandParse, NotUnderstood, ObjectPhrase
-from perception.modeling.build import load_decoder
+from perception.modeling.build import decoder_backbone_file, load_decoder
 from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pixel_inputs
 from perception.modeling.world_pe import token_positions
 from perception.presence import (
@@ -186,14 +186,7 @@ class Localizer:
     @classmethod
     def from_config(cls, config: LocalizerConfig = LocalizerConfig()) -> Localizer:
         """Raises perception.weights.WeightsError (one line) for bad weights, before building."""
-        bb_weights = config.backbone_weights
-        if bb_weights is None and config.backbone == "sim" and DEFAULT_BACKBONE_CKPT.exists():
-            bb_weights = str(DEFAULT_BACKBONE_CKPT)
-        bb_kwargs = backbone_kwargs(config.backbone, bb_weights)
-        geo_kwargs = geometry_kwargs(
-            config.geometry, config.geometry_weights, config.geometry_preset
-        )
-        decoder = None
+        decoder, ckpt = None, None
         if config.decoder == "gasa":
             ckpt = config.decoder_checkpoint
             if ckpt is None and DEFAULT_DECODER_CKPT.exists():
@@ -205,6 +198,19 @@ class Localizer:
                     f"decoder {ckpt} was trained on {trained_on} features, the backbone is "
                     f"{config.backbone}: pass --backbone {trained_on} or a decoder trained on it"
                 )
+        bb_weights = config.backbone_weights
+        if bb_weights is None and ckpt is not None:
+            try:  # a decoder with the backbone it was trained on, where it names one
+                own = decoder_backbone_file(ckpt, decoder)
+            except FileNotFoundError as e:
+                raise WeightsError(str(e)) from None
+            bb_weights = None if own is None else str(own)
+        if bb_weights is None and config.backbone == "sim" and DEFAULT_BACKBONE_CKPT.exists():
+            bb_weights = str(DEFAULT_BACKBONE_CKPT)
+        bb_kwargs = backbone_kwargs(config.backbone, bb_weights)
+        geo_kwargs = geometry_kwargs(
+            config.geometry, config.geometry_weights, config.geometry_preset
+        )
         backbone = build_backbone(config.backbone, **bb_kwargs)
         return cls(backbone, decoder, build_provider(config.geometry, **geo_kwargs), config)
 

@@ -202,7 +202,10 @@ class SimBackbone(SemanticBackbone):
                 **{k: tuple(v) if isinstance(v, list) else v for k, v in blob["config"].items()}
             )
             self.net = SimBackboneNet(cfg)
-            self.net.load_state_dict(blob["state_dict"])
+            # a file stored in float16 (a decoder's own backbone, to fit the 20 MB budget)
+            # runs in float32 like every other
+            self.net.load_state_dict({k: v.float() if v.is_floating_point() else v
+                                      for k, v in blob["state_dict"].items()})  # fmt: skip
             # calibrated on training scenes at ship time: how to read "present" from this
             # backbone alone, per capture rig too (perception.presence)
             self.presence = PresenceCalibration.from_checkpoint(blob)

@@ -111,13 +111,15 @@ def canonical_phrases(vocabulary: dict) -> list[str]:
 
 
 def write_feature_table(encoder: MiniLMTextEncoder, phrases: Sequence[str], path: str | Path):
-    """Encode ``phrases`` and save {text: (tokens (T, 384), pooled (384,))} to ``path``."""
+    """Encode ``phrases`` and save {text: (tokens (T, 384), pooled (384,))} to ``path``, in
+    float16: half the bytes of the checkpoints a user downloads (a 16-class vocabulary's 1,092
+    phrases are 4.9 MB), rounding each feature by at most 1 part in 2,000."""
     import torch
 
     feats = {}
     for t in phrases:
         f = encoder.encode(t)
-        feats[t] = (f.tokens[0].clone(), f.pooled[0].clone())
+        feats[t] = (f.tokens[0].to(torch.float16), f.pooled[0].to(torch.float16))
     torch.save({"encoder": "all-MiniLM-L6-v2", "features": feats}, Path(path))
     return Path(path)
 

@@ -79,4 +79,21 @@ def load_decoder(checkpoint: str | None, config_name: str = "sim", seed: int = 0
     dec.presence = PresenceCalibration.from_checkpoint(blob)
     # whose features it was trained on (checkpoints before the key: the sim backbone's)
     dec.backbone_name = str(blob.get("backbone_name", "sim"))
+    # the sim backbone file it was trained with, beside the checkpoint (None: the folder's
+    # default backbone); see decoder_backbone_file
+    dec.backbone_file = blob.get("backbone_file")
     return dec.eval()
+
+
+def decoder_backbone_file(checkpoint: str | Path, decoder) -> Path | None:
+    """The backbone checkpoint a loaded decoder names (``backbone_file``, a file beside its
+    own), or None when it names none. A decoder's features are only those of the backbone it
+    was trained on: when the folder's default backbone is trained further, the decoder keeps
+    its own. Raises FileNotFoundError (one line) when the named file is missing."""
+    name = getattr(decoder, "backbone_file", None)
+    if not name:
+        return None
+    path = Path(checkpoint).parent / str(name)
+    if not path.is_file():
+        raise FileNotFoundError(f"decoder {checkpoint} names backbone {path}, which is missing")
+    return path

@@ -42,7 +42,7 @@ from perception.geometry.free_space import without_free_space
 from perception.instances import build_instances
 from perception.language.parse import CommandParse
 from perception.localizer import CHECKPOINT_DIR, Localizer, LocalizerConfig
-from perception.modeling.build import load_decoder
+from perception.modeling.build import decoder_backbone_file, load_decoder
 from sim.episodes.grounding import ground, understand_command, visible_objects
 from sim.episodes.modes import ABLATIONS, GEOMETRIES, MODES
 from sim.ground_truth import obstacle_outlines
@@ -383,6 +383,14 @@ def build_mode(spec: ModeSpec):
             f"perception mode {spec.name!r} needs {', '.join(missing)} (missing); "
             f"available modes: {available_modes(spec.checkpoint_dir)}"
         )
+    dec = None
+    if decoder != "none":
+        dec = load_decoder(dec_file and str(dec_file), LocalizerConfig().decoder_config)
+    if dec_file is not None:  # the backbone its features came from, where it names one
+        try:
+            bb = decoder_backbone_file(dec_file, dec) or bb
+        except FileNotFoundError as e:
+            raise PerceptionModeError(str(e)) from None
     weights = (
         "trained" if bb.is_file() and (dec_file is not None or decoder == "none") else "random"
     )
@@ -399,6 +407,5 @@ def build_mode(spec: ModeSpec):
         geometry=spec.geometry,
     )
     backbone = build_backbone("sim", **({"checkpoint": str(bb)} if bb.is_file() else {}))
-    dec = None if decoder == "none" else load_decoder(cfg.decoder_checkpoint, cfg.decoder_config)
     provider = _provider(spec.geometry)
     return LocalizerMode(spec.name, Localizer(backbone, dec, provider, cfg), spec.geometry, weights)

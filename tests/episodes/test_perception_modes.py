@@ -1,5 +1,6 @@
 """Perception modes: registry errors, frame mapping and point filtering of the Localizer mode."""
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -56,6 +57,53 @@ def test_default_mode_follows_the_localizer_default_and_gasa_adds_the_decoder(tm
     want_decoder = LocalizerConfig().decoder == "gasa"
     assert (default.localizer.decoder is not None) == want_decoder
     assert gasa.localizer.decoder is not None and gasa.localizer.decoder.cfg.pix_dim == 32
+
+
+def _first_param(backbone):
+    return next(iter(backbone.net.state_dict().values()))
+
+
+def test_a_decoder_runs_on_the_backbone_it_was_trained_on_when_it_names_one(tmp_path):
+    import subprocess
+    import sys
+
+    import torch
+
+    from perception.backbones.sim_backbone import SimBackboneNet, save_checkpoint
+    from perception.localizer import Localizer, LocalizerConfig
+    from perception.modeling.build import build_decoder
+    from perception.training.decoder_task import save_decoder
+    from perception.weights import WeightsError
+
+    torch.manual_seed(0)
+    old = save_checkpoint(SimBackboneNet(), tmp_path / "sim_backbone.pt")
+    old_w = _first_param(build_mode(ModeSpec("backbone_alone", checkpoint_dir=str(tmp_path)))
+                         .localizer.backbone)  # fmt: skip
+    save_decoder(build_decoder("tiny", pix_dim=32), tmp_path / "gasa_decoder.pt", "tiny", "bb", {})
+    torch.manual_seed(1)
+    newer = save_checkpoint(SimBackboneNet(), tmp_path / "newer.pt")
+    # the staging script ships `newer` and keeps the old backbone for the decoder (float16)
+    script = Path(__file__).parents[2] / "benchmarks" / "stage_backbone.py"
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    newer.rename(run_dir / "sim_backbone.pt")
+    subprocess.run([sys.executable, str(script), str(run_dir), str(tmp_path), "--pair-decoder"],
+                   check=True, capture_output=True)  # fmt: skip
+    assert (tmp_path / "gasa_backbone.pt").is_file()
+    blob = torch.load(tmp_path / "gasa_backbone.pt", weights_only=True)
+    assert blob["stored_dtype"] == "float16"
+    gasa = build_mode(ModeSpec("gasa", checkpoint_dir=str(tmp_path))).localizer
+    alone = build_mode(ModeSpec("backbone_alone", checkpoint_dir=str(tmp_path))).localizer
+    assert torch.allclose(_first_param(gasa.backbone), old_w, atol=1e-3)  # float16 rounding
+    assert not torch.allclose(_first_param(alone.backbone), old_w, atol=1e-3)
+    cfg = LocalizerConfig(decoder="gasa", decoder_checkpoint=str(tmp_path / "gasa_decoder.pt"))
+    assert torch.allclose(_first_param(Localizer.from_config(cfg).backbone), old_w, atol=1e-3)
+    (tmp_path / "gasa_backbone.pt").unlink()  # a decoder naming a missing file: one line
+    with pytest.raises(WeightsError, match="gasa_backbone.pt, which is missing"):
+        Localizer.from_config(cfg)
+    with pytest.raises(PerceptionModeError, match="missing"):
+        build_mode(ModeSpec("gasa", checkpoint_dir=str(tmp_path)))
+    assert old.is_file()
 
 
 class _FakeLocalizer:

@@ -129,7 +129,7 @@ class LocateResult:
             "reference_index": self.reference_index,
             "selection_reason": self.selection_reason,
             "chosen_class": self.chosen_class,
-            "substitutions": [s._asdict() for s in self.substitutions],
+            "substitutions": [s.to_json() for s in self.substitutions],
             "mask_pixels": {
                 n: int(m.sum()) for n, m in zip(self.view_names, self.masks, strict=False)
             },

@@ -52,6 +52,10 @@ class WordMeaning(NamedTuple):
     modifier: bool = False
     also: tuple[str, ...] = ()
 
+    def to_json(self) -> dict:
+        """Plain JSON types (``also`` as a list), so a record read back compares equal."""
+        return {**self._asdict(), "also": list(self.also)}
+
 
 @dataclass(frozen=True)
 class Rank:
@@ -143,7 +147,7 @@ class ObjectPhrase:
             "size_filter": self.size_filter,
             "count": self.count,
             "words": list(self.words),
-            "read_as": [m._asdict() for m in self.meanings],
+            "read_as": [m.to_json() for m in self.meanings],
         }
 
 

@@ -125,7 +125,7 @@ def test_the_shipped_backbone_lists_the_words_it_was_trained_on():
     from perception.language.vocabulary import load_vocabulary
     from perception.localizer import DEFAULT_BACKBONE_CKPT
 
-    vocab = load_vocabulary()
+    vocab = load_vocabulary().with_novel()  # the shipped backbone: every class (classes: all)
     blob = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu", weights_only=True)
     assert blob["vocabulary"] == vocab.trained_words()
     tokens = {

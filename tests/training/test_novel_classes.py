@@ -46,11 +46,17 @@ def test_the_first_synonym_of_a_novel_class_is_held_out_even_when_it_is_a_phrase
     assert full.trained_words()["object"]["apple"] == ["apple"]
 
 
-def test_the_base_vocabulary_is_the_one_the_shipped_backbone_lists():
-    from perception.localizer import DEFAULT_BACKBONE_CKPT
+def test_the_shipped_backbones_list_the_base_and_the_full_vocabulary():
+    from perception.localizer import CHECKPOINT_DIR, DEFAULT_BACKBONE_CKPT
 
+    base = load_vocabulary()
     shipped = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu", weights_only=True)
-    assert load_vocabulary().trained_words() == shipped["vocabulary"]
+    assert shipped["vocabulary"] == base.with_novel().trained_words()
+    # the base classes keep the words the eight-class backbone was trained on
+    for kind, concepts in base.trained_words().items():
+        assert {c: shipped["vocabulary"][kind][c] for c in concepts} == concepts
+    decoder_own = torch.load(CHECKPOINT_DIR / "gasa_backbone.pt", weights_only=True)
+    assert decoder_own["vocabulary"] == base.trained_words()
 
 
 def test_widening_the_dense_head_keeps_every_trained_channel():

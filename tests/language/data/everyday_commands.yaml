@@ -320,7 +320,7 @@ refuse_unknown:
   - ["the red violin", "!unknown_words"]
   - ["the spaceship", "!unknown_words"]
   - ["pick up the giraffe", "!unknown_words"]
-  - ["grab the banana", "!unknown_words"]
+  - ["grab the pineapple", "!unknown_words"]
   - ["the blue elephant next to the mug", "!unknown_words"]
   - ["pick up the mug with your teeth", "!unknown_words"]
   - ["throw the ball", "!unknown_words"]

@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ablations eval
+.PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ship-all \
+	ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -87,6 +88,14 @@ finetune-all: finetune-data
 	  --shift $(FT_ALL) --out data/shift_shapes_wrist --workers 2
 	$(BIN)/triangulang train --resume --no-progress --config \
 	  perception/training/configs/finetune_all.yaml --stage finetune --stage calibrate
+
+# The shipped checkpoints since 2026-12-24: `make train` (the eight-class backbone and the
+# decoder on its features), `make finetune-all`, then this. The backbone make train shipped
+# stays the decoder's (gasa_backbone.pt, float16); finetune_all's becomes the default.
+ship-all:
+	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_all/finetune \
+	  perception/checkpoints --pair-decoder
+	cp runs/finetune_all/finetune/metrics.json perception/checkpoints/finetune_metrics.json
 
 # Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
 # `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).

@@ -97,7 +97,10 @@ def in_shade_range(name: str, palette_rgb, rgb, tol: float = 1e-3) -> bool:
     h0, s0, v0 = colorsys.rgb_to_hsv(*palette_rgb)
     h, s, v = colorsys.rgb_to_hsv(*rgb)
     dh = ((h - h0 + 0.5) % 1.0 - 0.5) * 360.0
-    ok_h = abs(dh) <= r.hue_deg + 0.5 or s < 0.05 or v < 0.05  # hue undefined when grey/dark
+    # shades are stored to 4 decimals, which moves the hue of a low-chroma colour (a dark
+    # grey-blue "black") by up to 60 deg x 1e-4 / chroma: that much more tolerance
+    tol_h = 0.5 + 6e-3 / max(v * s, 1e-9)
+    ok_h = abs(dh) <= r.hue_deg + tol_h or s < 0.05 or v < 0.05  # hue undefined when grey/dark
     ok_s = s <= min(1.0, s0 * r.sat[1]) + tol and s >= s0 * r.sat[0] - tol
     ok_v = v0 * r.val[0] - tol <= v <= min(1.0, v0 * r.val[1]) + tol
     return ok_h and ok_s and ok_v

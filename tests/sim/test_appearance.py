@@ -48,3 +48,13 @@ def test_warm_light_is_redder_than_daylight():
     warm, day = light_rgb(2700), light_rgb(6500)
     assert warm[2] < 0.4 < 0.95 < day[2] and warm[0] == pytest.approx(1.0)
     assert light_rgb(1000) == warm  # clipped to the tabulated range
+
+
+def test_a_dark_shade_rounded_to_four_decimals_is_still_its_colour():
+    # drawn for black at the edge of its hue range (seed 23.8M's `all` world); rounding to 4
+    # decimals moved its hue 0.53 deg further, and the scene was rejected
+    black = (0.06, 0.06, 0.07)
+    assert in_shade_range("black", black, (0.0518, 0.0544, 0.0594))
+    assert not in_shade_range("black", black, (0.0594, 0.0518, 0.0518))  # reddish: not black
+    red = (0.8, 0.08, 0.08)
+    assert not in_shade_range("red", red, (0.8, 0.3, 0.08))  # 18 deg off, red allows 6: still

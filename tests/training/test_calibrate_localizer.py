@@ -19,17 +19,22 @@ def _named_phrases(scene, views) -> dict[bytes, set[str]]:
     return {scene.rgb[views[0]].tobytes(): phrases}
 
 
-def test_calibration_labels_every_phrase_and_keeps_the_best_separating_rule(
-    synth_data, small_backbone, monkeypatch
-):
+def _named_in_every_scene(root) -> dict[bytes, set[str]]:
+    """Per scene of the folder (keyed by its first rig view): the phrases naming what it shows."""
     from perception.training.data import ShardStore
     from perception.training.eval_query import RIG_VIEWS
 
-    # per scene (keyed by its first view), the phrases that name a visible object
     named = {}
-    for k in range(len(ShardStore(synth_data))):
-        for scene in ShardStore(synth_data).scenes(k):
+    for k in range(len(ShardStore(root))):
+        for scene in ShardStore(root).scenes(k):
             named.update(_named_phrases(scene, RIG_VIEWS))
+    return named
+
+
+def test_calibration_labels_every_phrase_and_keeps_the_best_separating_rule(
+    synth_data, small_backbone, monkeypatch
+):
+    named = _named_in_every_scene(synth_data)
     seen = []
 
     def values(loc, capture, phrase):  # a rule that separates named objects from absent ones
@@ -193,13 +198,8 @@ def test_two_weak_signals_are_combined_when_together_they_separate_better(
     synth_data, small_backbone, monkeypatch
 ):
     from perception.presence import MASK_AND_CONSENSUS, combined_presence
-    from perception.training.data import ShardStore
-    from perception.training.eval_query import RIG_VIEWS
 
-    named = {}
-    for k in range(len(ShardStore(synth_data))):
-        for scene in ShardStore(synth_data).scenes(k):
-            named.update(_named_phrases(scene, RIG_VIEWS))
+    named = _named_in_every_scene(synth_data)
     rng = np.random.default_rng(0)
 
     def values(loc, capture, phrase):  # logits a, b: a is noise, b = s - a; a + b tells presence

@@ -138,7 +138,9 @@ def fit_support_plane(
     if not ok.any():
         return None
     n, s0 = n[ok] / nn[ok, None], s[ok, 0]
-    dist = pts @ n.T  # (N, iters), in place from here: this is most of the fit's time
+    # (N, iters) by broadcasting, not a BLAS matmul: OpenBLAS's threads spin on after one and
+    # halve the speed of the image encoder that runs next (45 -> 90 ms measured)
+    dist = pts[:, :1] * n[:, 0] + pts[:, 1:2] * n[:, 1] + pts[:, 2:] * n[:, 2]
     dist -= np.einsum("ij,ij->i", n, s0)
     np.abs(dist, out=dist)
     counts = np.count_nonzero(dist < tol_m, axis=0)

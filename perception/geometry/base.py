@@ -134,13 +134,19 @@ def unproject(depth_m: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> np
     K, T = _batch_mats(K, T_world_cam, lead)
     h, w = d.shape[-2:]
     uv1 = np.concatenate([pixel_grid(h, w), np.ones((h, w, 1))], axis=-1)  # (H, W, 3)
-    # row vectors times transposed matrices: one BLAS matmul per view (einsum here took
-    # 30 ms for 4 views of 128 x 128, a quarter of a first query)
-    rays = uv1 @ np.swapaxes(np.linalg.inv(K), -1, -2)[..., None, :, :]  # z = 1 rays
+    # 3x3 products by broadcasting (einsum here took 30 ms for 4 views of 128 x 128; a BLAS
+    # matmul leaves OpenBLAS threads spinning into the image encoder that runs next)
+    rays = _apply3(np.linalg.inv(K), uv1)  # z = 1 rays
     d = np.where(valid_depth_mask(d), d, np.nan)
     p_cam = rays * d[..., None]
     R, t = T[..., :3, :3], T[..., :3, 3]
-    return p_cam @ np.swapaxes(R, -1, -2)[..., None, :, :] + t[..., None, None, :]
+    return _apply3(R, p_cam) + t[..., None, None, :]
+
+
+def _apply3(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """M (..., 3, 3) times every vector of x (..., H, W, 3) or (H, W, 3): (..., H, W, 3)."""
+    M = M[..., None, None, :, :]
+    return M[..., 0] * x[..., :1] + M[..., 1] * x[..., 1:2] + M[..., 2] * x[..., 2:]
 
 
 class Projection(NamedTuple):

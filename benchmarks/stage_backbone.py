@@ -34,6 +34,7 @@ from perception.training.stages import (
     DECODER_FILE,
     PRESENCE_KEYS,
     _backbone_presence,
+    in_float16,
     with_presence,
 )
 from perception.training.vocab import load_vocabulary
@@ -53,11 +54,7 @@ def pair_decoder(folder: Path) -> None:
         print(f"{dec_path} already names its backbone {dec['backbone_file']}")
         return
     bb = torch.load(bb_path, map_location="cpu", weights_only=True)
-    bb["state_dict"] = {
-        k: v.half() if v.is_floating_point() else v for k, v in bb["state_dict"].items()
-    }
-    bb["stored_dtype"] = "float16"
-    torch.save(bb, folder / DECODER_BACKBONE_FILE)
+    torch.save(in_float16(bb), folder / DECODER_BACKBONE_FILE)
     dec["backbone_file"] = DECODER_BACKBONE_FILE
     torch.save(dec, dec_path)
     print(f"kept {bb_path} as {folder / DECODER_BACKBONE_FILE} for {dec_path}")

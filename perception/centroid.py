@@ -128,7 +128,7 @@ def fit_support_plane(
     if len(pts) < 50:
         return None
     # the hypotheses are drawn one by one (the generator's stream as before) and scored all
-    # at once: one (N, iters) matmul instead of a loop of dot products
+    # at once, in one (N, iters) array of point-plane distances
     s = np.stack([pts[rng.choice(len(pts), 3, replace=False)] for _ in range(iters)])
     a, b = s[:, 1] - s[:, 0], s[:, 2] - s[:, 0]
     n = np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
@@ -147,7 +147,7 @@ def fit_support_plane(
     k = int(np.argmax(counts))  # the first best, as the loop kept it
     if counts[k] == 0:
         return None
-    inl = np.abs(pts @ n[k] - n[k] @ s0[k]) < tol_m
+    inl = dist[:, k] < tol_m  # the inliers it was counted by
     q = pts[inl]  # least-squares refit on the inliers
     c0 = q.mean(axis=0)
     _, _, vt = np.linalg.svd(q - c0, full_matrices=False)

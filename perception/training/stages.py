@@ -224,14 +224,7 @@ def run_calibrate(cfg) -> dict:
         else:
             cal = {**cal, "localizer_rules": loc_cal}
     blob = torch.load(path, map_location="cpu", weights_only=True)
-    blob.update(presence_rule=cal["rule"], presence_threshold=cal["threshold"])
-    blob.pop("presence_thresholds", None)
-    blob.pop("presence_weights", None)
-    if cal.get("weights"):
-        blob["presence_weights"] = list(cal["weights"])
-    if "rig_thresholds" in cal:
-        blob["presence_thresholds"] = cal["rig_thresholds"]
-    torch.save(blob, path)
+    torch.save(with_presence(blob, presence_keys(cal)), path)
     m = cfg.out / "decoder" / "metrics.json"
     metrics = json.loads(m.read_text()) if m.exists() else {}
     metrics["presence_calibration"] = cal
@@ -306,8 +299,12 @@ def _backbone_presence(metrics_path: Path) -> dict:
     if not metrics_path.exists():
         return {}
     cal = json.loads(metrics_path.read_text()).get("presence_calibration")
-    if not cal:
-        return {}
+    return presence_keys(cal) if cal else {}
+
+
+def presence_keys(cal: dict) -> dict:
+    """A presence calibration's result (calibrate_localizer / calibrate) as the checkpoint keys
+    ``perception.presence.PresenceCalibration.from_checkpoint`` reads."""
     out = {"presence_rule": cal["rule"], "presence_threshold": float(cal["threshold"])}
     if cal.get("weights"):
         out["presence_weights"] = [float(w) for w in cal["weights"]]
@@ -321,11 +318,14 @@ def _ship_decoder(cfg) -> None:
     import torch
 
     blob = torch.load(cfg.out / "decoder" / DECODER_FILE, map_location="cpu", weights_only=True)
-    blob["state_dict"] = {
-        k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()
-    }
-    blob["stored_dtype"] = "float16"
-    torch.save(blob, cfg.ship / DECODER_FILE)
+    torch.save(in_float16(blob), cfg.ship / DECODER_FILE)
+
+
+def in_float16(blob: dict) -> dict:
+    """A checkpoint blob with its state_dict's floating tensors in float16 (``stored_dtype``
+    says so; the loaders cast back to float32): half the bytes of the 20 MB budget."""
+    sd = {k: v.half() if v.is_floating_point() else v for k, v in blob["state_dict"].items()}
+    return {**blob, "state_dict": sd, "stored_dtype": "float16"}
 
 
 def run_ship(cfg) -> None:

@@ -38,12 +38,12 @@ def view_centroid(prob: np.ndarray, points: np.ndarray, valid: np.ndarray) -> np
     prob: (H, W) mask probability in [0, 1]; points: (H, W, 3) [m]; valid: (H, W) bool.
     Returns (3,) or None when the mask has no valid pixels.
     """
-    w = np.where(valid, prob, 0.0).astype(np.float64)
+    sel = valid & (prob > 0)  # only the mask's pixels weigh (a mask is a few % of a view)
+    w = prob[sel].astype(np.float64)
     total = w.sum()
     if total < EPS:
         return None
-    pts = np.where(valid[..., None], points, 0.0)
-    return (w[..., None] * pts).sum(axis=(0, 1)) / (total + EPS)
+    return (w[:, None] * points[sel]).sum(axis=0) / (total + EPS)
 
 
 def gather_points(

@@ -1,15 +1,19 @@
 """Per-stage latency of whole localization queries (``triangulang bench-locate``).
 
-Renders the default scene's fixed cameras (4 views at the scene's resolution), then times, for
-each geometry provider, a first query on a fresh capture (geometry + image encoder + text +
-decoder + instances + selection) and a second query on the same capture (cached features: text
-+ decoder + instances + selection). Reports medians of what it measured.
+Renders the default scene's fixed cameras (4 views at the scene's resolution, or at
+``width x height`` and then fitted to the backbone's trained size as the pick pipeline does),
+then times, for each geometry provider, a first query on a fresh capture (fit + geometry +
+image encoder + text + decoder + instances + selection) and each kind of later query on the
+same capture (cached image features: text + decoder + instances + selection). A later query's
+cost depends on how many phrases it asks the backbone for, so each kind is reported apart:
+medians of what was measured.
 """
 
 from __future__ import annotations
 
 import os
 import statistics
+import time
 
 import numpy as np
 
@@ -18,15 +22,16 @@ from perception.geometry import GeometryError
 from perception.localizer import Localizer, LocalizerConfig
 from sim.world import World
 
-QUERIES = (
-    "the red mug",
-    "the leftmost object",
-    "the cube left of the ball",
-    "the purple giraffe",  # not understood: refused before perception
-    "the crimson cup",  # words the backbone was not trained on: through the lexicon
+FIRST_QUERY = "the red mug"
+LATER_QUERIES = (  # (kind, command): how many phrases the backbone is asked for
+    ("one phrase", "the blue bottle"),
+    ("lexicon", "the crimson cup"),  # words the backbone was not trained on
+    ("relation", "the cube left of the ball"),  # two phrases
+    ("refused", "the purple giraffe"),  # not understood: refused before perception
+    ("every class", "the leftmost object"),  # a generic head: one phrase per trained class
 )
-STAGES = ("geometry", "image_encoder", "positions", "text", "decoder", "instances", "selection",
-          "total")  # fmt: skip
+STAGES = ("fit", "geometry", "image_encoder", "positions", "text", "decoder", "instances",
+          "competition", "selection", "total")  # fmt: skip
 
 
 def _median_ms(rows: list[dict], key: str) -> float | None:
@@ -34,40 +39,54 @@ def _median_ms(rows: list[dict], key: str) -> float | None:
     return 1000.0 * statistics.median(vals) if vals else None
 
 
-def measure_locate(scene: str | None, geometries, runs: int, threads: int) -> dict:
-    """{"views", "threads", "load_avg", "providers": {geometry: {stage: {"first_ms",
-    "second_ms"}, "failures": [...], "captures": n}}}: medians over ``runs`` fresh captures
-    (after one warm-up capture) of the first and the second query's stage times."""
+def _capture(views, offset: int, posefree: bool) -> Capture:
+    """A fresh capture: a small pixel offset defeats every cache."""
+    return Capture(
+        tuple(
+            View(v.name, np.clip(v.rgb.astype(int) + offset, 0, 255).astype(np.uint8),
+                 v.depth_m, v.K, None if posefree else v.T_world_cam)
+            for v in views
+        )
+    )  # fmt: skip
+
+
+def measure_locate(
+    scene: str | None, geometries, runs: int, threads: int, size: tuple[int, int] | None = None
+) -> dict:
+    """{"views", "threads", "load_avg", "size", "fitted", "queries": {kind: command},
+    "providers": {geometry: {"first": {stage: ms}, kind: {stage: ms}, ..., "failures": [...],
+    "captures": n}}}: medians over ``runs`` fresh captures (after one warm-up capture) of the
+    first query's and each later query's stage times. size: (width, height) to render at."""
     import torch
 
     torch.set_num_threads(threads)
     with World(scene, seed=0) as world:
-        views = world.render(world.fixed_camera_names)
+        w, h = size if size is not None else (None, None)
+        views = world.render(world.fixed_camera_names, width=w, height=h)
     report = {"views": len(views), "threads": threads, "load_avg": os.getloadavg()[0],
-              "size": [views[0].rgb.shape[1], views[0].rgb.shape[0]], "providers": {}}  # fmt: skip
+              "size": [views[0].rgb.shape[1], views[0].rgb.shape[0]],
+              "queries": {"first": FIRST_QUERY, **dict(LATER_QUERIES)}, "providers": {}}  # fmt: skip
     for geo in geometries:
         loc = Localizer.from_config(LocalizerConfig(geometry=geo))
-        first, second, failures = [], [], []
+        rows: dict[str, list[dict]] = {"first": [], **{k: [] for k, _ in LATER_QUERIES}}
+        failures = []
         for r in range(runs + 1):
-            # a fresh capture each run (a small pixel offset defeats every cache)
-            caps = Capture(
-                tuple(
-                    View(v.name, np.clip(v.rgb.astype(int) + r, 0, 255).astype(np.uint8),
-                         v.depth_m, v.K, None if geo == "posefree" else v.T_world_cam)
-                    for v in views
-                )
-            )  # fmt: skip
+            cap = _capture(views, r, geo == "posefree")
             try:
-                a = loc.locate(caps, QUERIES[0])
-                b = loc.locate(caps, QUERIES[1 + r % (len(QUERIES) - 1)])
+                t0 = time.perf_counter()
+                fitted = loc.fit_capture(cap)
+                fit_s = time.perf_counter() - t0
+                first = loc.locate(fitted, FIRST_QUERY).timings_s
+                later = {k: loc.locate(fitted, q).timings_s for k, q in LATER_QUERIES}
             except GeometryError as e:  # reported, not fatal: a benchmark counts failures
                 failures.append(str(e))
                 continue
+            report["fitted"] = list(fitted.views[0].hw[::-1])
             if r == 0:
                 continue  # warm-up: first-call allocations
-            first.append(a.timings_s)
-            second.append(b.timings_s)
-        prov = {s: {"first_ms": _median_ms(first, s), "second_ms": _median_ms(second, s)}
-                for s in STAGES}  # fmt: skip
-        report["providers"][geo] = {**prov, "failures": failures, "captures": len(first)}
+            rows["first"].append({**first, "fit": fit_s, "total": first["total"] + fit_s})
+            for k, t in later.items():
+                rows[k].append(t)
+        prov = {kind: {s: _median_ms(rs, s) for s in STAGES} for kind, rs in rows.items()}
+        report["providers"][geo] = {**prov, "failures": failures, "captures": len(rows["first"])}
     return report

@@ -33,6 +33,7 @@ from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
 from perception.presence import PresenceCalibration
 
 TEXT_TABLE = "text_features.pt"  # the canonical phrases' MiniLM features, beside the checkpoint
+FILM_INPUT = "film_input"  # image-feature key of SimBackboneNet.film_input, cached per capture
 
 
 @dataclass(frozen=True)
@@ -129,9 +130,16 @@ class SimBackboneNet(nn.Module):
         d2 = self.dec2(torch.cat([up, f2, F.avg_pool2d(f1, 2)], 1))
         return {"f8": f8, "d2": d2}
 
+    def film_input(self, f8: torch.Tensor) -> torch.Tensor:
+        """The text-independent start of the text path: the stride-8 conv the FiLM then
+        modulates. f8 (B, w8, H/8, W/8) -> (B, w8, H/8, W/8)."""
+        return self.norm8(self.cond8(f8))
+
     # -- text path (per query) --
     def condition(self, feats: dict[str, torch.Tensor], text_pooled: torch.Tensor) -> SimNetOutput:
-        """feats from ``encode`` (B views); text_pooled (B, text_dim) or (1, text_dim)."""
+        """feats from ``encode`` (B views), optionally with ``FILM_INPUT`` (``film_input`` of
+        its f8, computed once per capture: 40% of this path at 128 px); text_pooled
+        (B, text_dim) or (1, text_dim)."""
         f8, d2 = feats["f8"], feats["d2"]
         b = f8.shape[0]
         if text_pooled.ndim != 2 or text_pooled.shape[1] != self.cfg.text_dim:
@@ -142,7 +150,8 @@ class SimBackboneNet(nn.Module):
             raise ValueError(f"text_pooled batch {text_pooled.shape[0]} vs {b} image features")
         film = self.film_mlp(text_pooled).expand(b, -1)
         g8, b8, g2, b2 = torch.split(film, self._film_split, 1)
-        c8 = self.norm8(self.cond8(f8))
+        c8 = feats.get(FILM_INPUT)
+        c8 = self.film_input(f8) if c8 is None else c8
         c8 = F.relu(c8 * (1 + g8[..., None, None]) + b8[..., None, None]) + f8
         h, w = c8.shape[-2:]
         tokens = c8.flatten(2).transpose(1, 2)  # (B, L, w8)
@@ -234,6 +243,8 @@ class SimBackbone(SemanticBackbone):
         if len(text.texts) != 1:
             raise ValueError(f"condition takes one query, got {len(text.texts)}")
         with torch.inference_mode():
+            if FILM_INPUT not in image.tensors:  # once per capture, not per phrase
+                image.tensors[FILM_INPUT] = self.net.film_input(image.tensors["f8"])
             out = self.net.condition(image.tensors, text.pooled)
             keep = ~text.padding_mask[0]
             text_tokens = self.net.text_proj(text.tokens[0][keep])

@@ -63,9 +63,10 @@ def measure_locate(
     with World(scene, seed=0) as world:
         w, h = size if size is not None else (None, None)
         views = world.render(world.fixed_camera_names, width=w, height=h)
+    queries = {"first": FIRST_QUERY, **dict(LATER_QUERIES)}
     report = {"views": len(views), "threads": threads, "load_avg": os.getloadavg()[0],
-              "size": [views[0].rgb.shape[1], views[0].rgb.shape[0]],
-              "queries": {"first": FIRST_QUERY, **dict(LATER_QUERIES)}, "providers": {}}  # fmt: skip
+              "size": [views[0].rgb.shape[1], views[0].rgb.shape[0]], "queries": queries,
+              "providers": {}}  # fmt: skip
     for geo in geometries:
         loc = Localizer.from_config(LocalizerConfig(geometry=geo))
         rows: dict[str, list[dict]] = {"first": [], **{k: [] for k, _ in LATER_QUERIES}}

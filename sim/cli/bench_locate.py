@@ -11,7 +11,8 @@ def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 640x480: {text!r}")
+        msg = f"size must be WIDTHxHEIGHT, e.g. 640x480: {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
     if not (8 <= w <= 4096 and 8 <= h <= 4096):
         raise argparse.ArgumentTypeError(f"size must be 8..4096 px each way: {text!r}")
     return w, h

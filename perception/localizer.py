@@ -11,49 +11,27 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
-
-import numpy as np
 
 from perception.backbones import build_backbone
-from perception.backbones.base import ImageFeatures
-from perception.capture import Capture, CaptureError
-from perception.centroid import Plane, fit_support_plane
+from perception.capture import Capture
+from perception.capture_state import CaptureState, encode_capture
 from perception.competition import class_maps, compete
 from perception.decision import decide, locate_result
 from perception.geometry import build_provider
-from perception.geometry.base import SceneGeometry
-from perception.geometry.free_space import FREE_SPACE_TOL_M, without_free_space
-from perception.instances import InstanceConfig, build_instances
+from perception.geometry.free_space import FREE_SPACE_TOL_M
+from perception.instances import InstanceConfig
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
 from perception.language.parse import CommandParse, NotUnderstood, ObjectPhrase
 from perception.modeling.build import decoder_backbone_file, load_decoder
-from perception.modeling.pixel_inputs import cell_centres, pixel_input_mode, pixel_inputs
-from perception.modeling.world_pe import token_positions
-from perception.presence import (
-    INSTANCE_CONSENSUS,
-    INSTANCE_RULES,
-    PresenceCalibration,
-    backbone_presence,
-    decoder_presence,
-)
-from perception.proposals import (
-    Proposal,
-    merge_proposals,
-    present_proposals,
-    split_components,
-    split_queries,
-)
+from perception.phrase_proposal import propose_phrase
+from perception.presence import INSTANCE_CONSENSUS, PresenceCalibration
+from perception.proposals import Proposal, merge_proposals, present_proposals
 from perception.result import Instance, LocateResult, refused_result
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
-from perception.upright import Layout, crop_grid, plan_layout, turn_back, turn_images, upright_turns
 from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
-
-if TYPE_CHECKING:
-    import torch
 
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
 DEFAULT_BACKBONE_CKPT = CHECKPOINT_DIR / "sim_backbone.pt"
@@ -123,30 +101,6 @@ class LocalizerConfig:
             raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
 
-@dataclass
-class _CaptureState:
-    """Everything text-independent of one capture (cached by content)."""
-
-    key: str
-    geometry: SceneGeometry
-    image_feats: ImageFeatures
-    plane: Plane | None
-    points_m: np.ndarray  # (N, H, W, 3) geometry points with NaN as 0 [m]
-    positions: torch.Tensor | None = None  # (1, N, L, 3) [m] token positions
-    position_valid: torch.Tensor | None = None  # (1, N, L) bool
-    position_encoding: torch.Tensor | None = None
-    pixel_points: torch.Tensor | None = None  # (N, H, W, 3) [m], full resolution
-    pixel_valid: torch.Tensor | None = None  # (N, H, W) bool
-    timings_s: dict = field(default_factory=dict)
-    class_maps: dict | None = None  # trained class word -> (N, H, W) its probability
-    layout: Layout | None = None  # how the views were turned for the backbone (upright)
-
-    @property
-    def turns(self) -> tuple[int, ...]:
-        """Per view, the quarter turns it was encoded at."""
-        return () if self.layout is None else self.layout.turns
-
-
 class Localizer:
     """Built from parts (injected) or from a LocalizerConfig with ``Localizer.from_config``.
     lexicon: rewrites object phrases into the backbone's trained words; None: built by
@@ -172,7 +126,7 @@ class Localizer:
         # (consulted only when a command has a word outside them), or any noun for an
         # open-vocabulary backbone
         self.words = ObjectWords(vocabulary, lambda: self.lexicon, open_vocabulary=not vocabulary)
-        self._state: _CaptureState | None = None
+        self._state: CaptureState | None = None
 
     @property
     def lexicon(self):
@@ -229,131 +183,31 @@ class Localizer:
 
     # ---- per-capture cache -------------------------------------------------------------
 
-    def set_capture(self, capture: Capture) -> _CaptureState:
+    def set_capture(self, capture: Capture) -> CaptureState:
         """Run everything text-independent for ``capture`` once (cached by content)."""
         key = capture.content_key()
-        if self._state is not None and self._state.key == key:
-            return self._state
-        import torch
-
-        hw = {v.hw for v in capture.views}
-        if len(hw) != 1:
-            raise CaptureError(f"all views must share one size; got {sorted(hw)}")
-        t0 = time.perf_counter()
-        geo = without_free_space(self.geometry.estimate(capture), self.config.free_space_tol_m)
-        pts = geo.points_world[geo.valid]
-        rng = np.random.default_rng(self.config.seed)
-        sub = pts[rng.choice(len(pts), min(len(pts), 6000), replace=False)] if len(pts) else pts
-        plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
-        turns = (0,) * geo.n_views
-        if self.config.upright and plane is not None:
-            turns = upright_turns(geo.T_world_cam, plane.normal)
-        layout = plan_layout(turns, geo.hw)
-        t1 = time.perf_counter()
-        rgb = np.stack([v.rgb for v in capture.views])
-        feats = self.backbone.encode_images(turn_images(rgb, layout))
-        t2 = time.perf_counter()
-        state = _CaptureState(key, geo, feats, plane, np.nan_to_num(geo.points_world, nan=0.0))
-        state.layout = layout
-        if self.decoder is not None:
-            depth = torch.from_numpy(np.nan_to_num(geo.depth_m, nan=0.0)).float()[None]
-            K = torch.from_numpy(geo.K).float()[None]
-            T = torch.from_numpy(geo.T_world_cam).float()[None]
-            pos, ok = token_positions(depth, K, T, crop_grid(feats.grid_hw, layout))
-            state.positions, state.position_valid = pos, ok
-            # full-resolution points for decoders with positional pixel channels
-            state.pixel_points = torch.from_numpy(state.points_m)
-            state.pixel_valid = torch.from_numpy(geo.valid)
-        t3 = time.perf_counter()
-        state.timings_s = {"geometry": t1 - t0, "image_encoder": t2 - t1, "positions": t3 - t2}
-        self._state = state
-        return state
+        if self._state is None or self._state.key != key:
+            self._state = encode_capture(
+                capture, key, self.geometry, self.backbone, self.decoder is not None,
+                self.config.free_space_tol_m, self.config.upright, self.config.seed,
+            )  # fmt: skip
+        return self._state
 
     # ---- one phrase -> instances --------------------------------------------------------
 
     def _propose(
         self,
-        state: _CaptureState,
+        state: CaptureState,
         phrase: str,
         qualifier_index: int,
         timings: dict,
         rewrite: bool = True,
-    ):
-        """Run text conditioning + decoder for one phrase: the fields of ``Proposal``.
-        rewrite: map unseen words through the lexicon first (phrases from a parse are already
-        in the backbone's words)."""
-        import torch
-        import torch.nn.functional as F
-
-        t0 = time.perf_counter()
+    ) -> Proposal:
+        """One phrase's Proposal (perception.phrase_proposal). rewrite: map unseen words
+        through the lexicon first (phrases from a parse are already in the backbone's words)."""
         phrase = self.rewrite(phrase).phrase if rewrite else phrase
-        text = self.backbone.encode_text(phrase).select(0)
-        out = turn_back(self.backbone.condition(state.image_feats, text), state.layout,
-                        state.image_feats.grid_hw)  # fmt: skip
-        t1 = time.perf_counter()
-        H, W = state.geometry.hw
-        with torch.inference_mode():
-            if self.decoder is None:  # backbone alone: one semantic mask per view
-                logits = out.mask_logits[:, None]  # (N, 1, h, w)
-                scores = None
-            else:
-                dec = self.decoder(
-                    memory=out.memory[None],
-                    positions=state.positions,
-                    text=out.text_tokens[None],
-                    pixel_embeddings=self._pixel_inputs(state, out)[None],
-                    qualifier_index=torch.tensor([qualifier_index]),
-                    position_valid=state.position_valid,
-                    text_padding_mask=out.text_padding_mask[None],
-                    position_encoding=state.position_encoding,
-                )
-                logits = dec.mask_logits[0]  # (N, Q, h, w)
-                if not self._reads_instances:
-                    presence = decoder_presence(
-                        self.calibration, dec.presence_logit[0], dec.scores[0], out
-                    )
-                scores = torch.sigmoid(dec.scores[0])
-            probs = torch.sigmoid(F.interpolate(logits.float(), size=(H, W), mode="bilinear"))
-        probs = model_probs = probs.numpy()
-        geo, pts, ic = state.geometry, state.points_m, self.config.instances
-        if scores is None:  # instances are the semantic mask's connected components
-            view_presence = torch.sigmoid(out.mask_logits.flatten(1).amax(1).float()).numpy()
-            probs, scores = split_components(
-                probs, view_presence, ic.mask_threshold, ic.min_pixels,
-                pts, geo.valid, ic.depth_gap_m,
-            )  # fmt: skip
-            model_probs = probs
-        elif ic.split_queries:  # and a decoder's query masks into theirs
-            probs, scores = split_queries(
-                probs, scores.numpy(), ic.score_threshold, ic.mask_threshold, ic.min_pixels,
-                pts, geo.valid, ic.depth_gap_m,
-            )  # fmt: skip
-        else:
-            scores = scores.numpy()
-        t2 = time.perf_counter()
-        inst = build_instances(
-            probs,
-            scores,
-            pts,
-            geo.valid,
-            state.plane,
-            self.config.instances,
-            np.asarray(geo.K),
-            np.asarray(geo.T_world_cam),
-        )
-        if self.decoder is None or self._reads_instances:
-            presence = backbone_presence(self.calibration, out, inst)
-        t3 = time.perf_counter()
-        for k, dt in (("text", t1 - t0), ("decoder", t2 - t1), ("instances", t3 - t2)):
-            timings[k] = timings.get(k, 0.0) + dt
-        return Proposal(inst, presence, probs, model_probs)
-
-    @property
-    def _reads_instances(self) -> bool:
-        """Presence is read from the 3D instances (an instance rule), not from a part's
-        outputs alone: the backbone's rule, or a decoder calibrated through the Localizer."""
-        cal = self.calibration
-        return cal is not None and cal.rule in INSTANCE_RULES
+        return propose_phrase(state, phrase, self.backbone, self.decoder, self.calibration,
+                              self.config.instances, qualifier_index, timings)  # fmt: skip
 
     @property
     def calibration(self) -> PresenceCalibration | None:
@@ -376,17 +230,6 @@ class Localizer:
             return self.config.presence_threshold
         cal = self.calibration
         return 0.5 if cal is None else cal.threshold_for(capture.meta.get("rig"))
-
-    def _pixel_inputs(self, state: _CaptureState, out):
-        """The decoder's pixel embeddings (perception.modeling.pixel_inputs): the backbone's,
-        plus (when the decoder was trained with them, per its pix_dim) the backbone mask prior
-        and the positional channels at the embedding cells' centres."""
-        pix = out.pixel_embed
-        mode = pixel_input_mode(self.decoder.cfg.pix_dim, pix.shape[1])
-        if not mode:
-            return pix
-        pts, ok = cell_centres(state.pixel_points, state.pixel_valid, tuple(pix.shape[-2:]))
-        return pixel_inputs(pix, pts, ok, mode, out.mask_logits)
 
     # ---- public -------------------------------------------------------------------------
 
@@ -439,7 +282,7 @@ class Localizer:
 
     def _propose_phrase(
         self,
-        state: _CaptureState,
+        state: CaptureState,
         phrase: ObjectPhrase,
         qualifier_index: int,
         timings: dict,

@@ -69,7 +69,9 @@ class GraspPlan:
     """A top-down grasp. Poses (4, 4) T_base_tcp; lengths [m]; yaw_rad: angle of TCP y (the
     closing direction) from base x; width_m: object size across the fingers; symmetric: the
     object is round in plan view, so yaw was chosen by the wrist alone. q_*: closed-form IK
-    nearest the given current joints (None when no q_current_rad was given)."""
+    nearest the given current joints (None when no q_current_rad was given); slack_m: how much
+    of opening_m is extra room the neighbours leave (pick opens into it, so a width perception
+    underestimated still fits between the fingers; a place releases without it)."""
 
     T_base_pregrasp: np.ndarray
     T_base_grasp: np.ndarray
@@ -83,6 +85,7 @@ class GraspPlan:
     source: str
     q_pregrasp_rad: np.ndarray | None = None
     q_grasp_rad: np.ndarray | None = None
+    slack_m: float = 0.0
 
 
 def object_extent_from_points(points_m: np.ndarray) -> tuple[np.ndarray, float, float, float]:
@@ -128,6 +131,7 @@ def plan_top_down_grasp(
     gripper: GripperSpec = DEFAULT_GRIPPER,
     config: GraspConfig = GraspConfig(),
     limits_rad: np.ndarray = JOINT_LIMITS_RAD,
+    raise_m: float = 0.0,
 ) -> GraspPlan:
     """Plan a top-down grasp of an object resting on the table.
 
@@ -136,6 +140,9 @@ def plan_top_down_grasp(
     across it, height) [m]; or nothing (the fingers open fully, height = 2 * centroid z).
     q_current_rad (6,) or wrist_yaw_rad picks the yaw (symmetric mod pi) nearest the current
     TCP yaw; with q_current_rad the grasp poses are also checked with the closed-form IK.
+    raise_m: the TCP this much higher than the pads-on-mid-height rule puts it, but never
+    with the fingertips above the object's mid-height (the pads still span it) [m]: to keep
+    the fingertips over a low neighbour (the rim of the plate a ball rests in).
     Raises GraspError ("too_wide" naming the width, "too_flat", "unreachable", "bad_input").
     """
     c = np.asarray(centroid_m, dtype=float)
@@ -194,6 +201,8 @@ def plan_top_down_grasp(
         0.5 * height - 0.5 * gripper.pad_length_m,
         height - config.palm_clearance_m,
     )
+    if raise_m > 0.0:
+        z_tcp = max(z_tcp, min(z_tcp + raise_m, bottom + 0.5 * height))
     if bottom + height - z_tcp < config.min_contact_m:
         raise GraspError(
             "too_flat",

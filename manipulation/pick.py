@@ -112,6 +112,27 @@ def plan_grasp(
             f"(at {np.round(plan.T_base_grasp[:3, 3], 3)} m): the fingers would land on it",
             plan.width_m,
         )
+    return _opened_wide(plan, obstacles_xy_m, config) if config.open_wide else plan
+
+
+SLACK_STEP_M = 0.0025  # the openings tried between the stroke and the planned one [m]
+
+
+def _opened_wide(plan: GraspPlan, obstacles, config: PickConfig) -> GraspPlan:
+    """A body grasp with its fingers opened as wide as the stroke and the neighbours allow:
+    the widest opening (in SLACK_STEP_M steps down from the stroke) whose fingers keep
+    config.min_finger_clearance_m; unchanged for a rim grasp, an opening already at the
+    stroke, or one whose fingers are already nearer a neighbour than that."""
+    stroke, need = config.gripper.stroke_m, config.min_finger_clearance_m
+    if plan.source not in ("extent", "points") or plan.opening_m >= stroke:
+        return plan
+    T = plan.T_base_grasp
+    if finger_clearance_m(T, plan.opening_m, obstacles, config.gripper) < need:
+        return plan
+    for opening in np.arange(stroke, plan.opening_m, -SLACK_STEP_M):
+        if finger_clearance_m(T, float(opening), obstacles, config.gripper) >= need:
+            slack = float(opening) - plan.opening_m
+            return replace(plan, opening_m=float(opening), slack_m=slack)
     return plan
 
 
@@ -170,10 +191,15 @@ def plan_candidate(
                              obstacles_xy_m, config, kw)  # fmt: skip
 
 
+RAISES_M = (0.005, 0.010, 0.015, 0.020)  # TCP raises tried over a low neighbour [m]
+
+
 def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obstacles, config, kw):
-    """plan, or a re-yawed copy whose fingers clear the obstacles. Only objects that allow it
-    are re-yawed: square ones by 90 deg, round classes (config.round_classes) every 15 deg;
-    candidates nearest the original yaw first; the clearest wins if none is clear enough."""
+    """plan, or the first alternative whose fingers clear the obstacles by
+    config.min_finger_clearance_m: the same yaw with the TCP raised (RAISES_M, up to the
+    object's mid-height: fingertips over a low neighbour), then, for objects that allow it,
+    re-yawed copies (square ones by 90 deg, round classes (config.round_classes) every 15 deg,
+    nearest the original yaw first), each also raised. The clearest wins if none is clear."""
     need = config.min_finger_clearance_m
 
     def clearance(p: GraspPlan) -> float:  # the fingers' gap; -1 when the palm meets something
@@ -182,31 +208,33 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
         return finger_clearance_m(p.T_base_grasp, p.opening_m, obstacles, config.gripper)
 
     clear = clearance(plan)
-    is_round = class_hint in config.round_classes
-    if (
-        clear >= need
-        or not plan.symmetric
-        or extent_m is None
-        or (axis_xy is None and not is_round)
-    ):
+    if clear >= need or extent_m is None:
         return plan
-    step = 15.0 if is_round else 90.0
-    angles = sorted(np.arange(step, 180.0, step), key=lambda a: min(a, 180.0 - a))
-    u = np.array([1.0, 0.0]) if axis_xy is None else np.asarray(axis_xy, dtype=float)
+    is_round = class_hint in config.round_classes
+    # (axis, raises): the plan's own yaw is only raised; each re-yaw is tried as planned first
+    axes = [] if axis_xy is None else [(np.asarray(axis_xy, dtype=float), RAISES_M)]
+    if plan.symmetric and (axis_xy is not None or is_round):
+        step = 15.0 if is_round else 90.0
+        angles = sorted(np.arange(step, 180.0, step), key=lambda a: min(a, 180.0 - a))
+        u = np.array([1.0, 0.0]) if axis_xy is None else np.asarray(axis_xy, dtype=float)
+        for a in np.deg2rad(angles):
+            ca, sa = math.cos(a), math.sin(a)
+            axes.append((np.array([ca * u[0] - sa * u[1], sa * u[0] + ca * u[1]]),
+                         (0.0, *RAISES_M)))  # fmt: skip
     best = (clear, plan)
-    for a in np.deg2rad(angles):
-        ca, sa = math.cos(a), math.sin(a)
-        axis = np.array([ca * u[0] - sa * u[1], sa * u[0] + ca * u[1]])
-        try:
-            cand = plan_top_down_grasp(c, extent_m=extent_m, principal_axis_xy=axis,
-                                       q_current_rad=q_current_rad, **kw)  # fmt: skip
-        except GraspError:
-            continue
-        cl = clearance(cand)
-        if cl >= need:
-            return cand
-        if cl > best[0]:
-            best = (cl, cand)
+    for axis, raises in axes:
+        for raise_m in raises:
+            try:
+                cand = plan_top_down_grasp(c, extent_m=extent_m, principal_axis_xy=axis,
+                                           q_current_rad=q_current_rad, raise_m=raise_m,
+                                           **kw)  # fmt: skip
+            except GraspError:
+                continue
+            cl = clearance(cand)
+            if cl >= need:
+                return cand
+            if cl > best[0]:
+                best = (cl, cand)
     return best[1]
 
 

@@ -32,7 +32,10 @@ class PickConfig:
         round (any grasp yaw works); min_finger_clearance_m: wanted plan-view gap between the
         open fingers and neighbouring objects (obstacles_xy_m) [m];
     retreat_on_failure: after a failed grasp open the fingers and go back up to the pre-grasp
-        height (best effort)."""
+        height (best effort); open_wide: a body grasp opens its fingers as wide as the stroke
+        and the neighbours allow (keeping min_finger_clearance_m), not just the perceived
+        width + margin: a mask that missed part of the object gives too small a width, and
+        the fingers then came down on it (GraspPlan.slack_m)."""
 
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
@@ -53,6 +56,7 @@ class PickConfig:
     )  # fmt: skip
     min_finger_clearance_m: float = 0.008
     retreat_on_failure: bool = True
+    open_wide: bool = True
 
     @classmethod
     def for_safety(cls, safety: SafetyConfig, **fields) -> PickConfig:

@@ -17,6 +17,7 @@ TABLE_POINT_Z_M = 0.004  # scene points below this height [m] are the table top
 OBSTACLE_RADIUS_M = 0.25  # scene points this close (plan view) to the target may block a finger
 RIM_CLASSES = ("bowl", "plate")  # grasped by the rim: pick finds the rim in the points
 ROUND_CLASSES = ("can", "bottle", "ball")  # round in plan view: their centre is a circle's
+ROUND_SQUARE = 0.8  # a round class's rectangle this near square is its circle's square
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,9 @@ def grasp_shape(pts: np.ndarray | None, class_hint: str | None, ext):
     if circle is not None:  # the wall's arc, wherever the views happened to see it
         (cx, cy), r = circle
         length = width = 2.0 * r
+    elif class_hint in ROUND_CLASSES and width >= ROUND_SQUARE * length:
+        width = length  # round but no arc to fit: the diameter is the longer side (the shorter
+        # one is a side the views missed), and then any yaw may close on it
     top = object_top_m(pts)
     c = np.array([cx, cy], float)
     if class_hint in FLAT_CLASSES:  # where the side faces are, not where their noise reaches
@@ -235,20 +239,36 @@ def object_points(pts: np.ndarray, c: np.ndarray, ext, margin_m: float = 0.02) -
     return pts[keep]
 
 
-def obstacle_points(all_m, target_m, c, ext, n_max: int = 600) -> np.ndarray | None:
+OBSTACLE_CELL_M = 0.004  # plan-view cell of the neighbours' height map [m]
+
+
+def obstacle_points(all_m, target_m, c, ext, n_max: int = 2000) -> np.ndarray | None:
     """Points (M, 3) of whatever stands near the target (other objects), from the scene
     points: above the table, within OBSTACLE_RADIUS_M of the target, outside its footprint;
-    each point's z is the obstacle's height there (manipulation.clearance)."""
+    each point's z is the obstacle's height there (manipulation.clearance).
+
+    A height map, not a sample: per OBSTACLE_CELL_M cell, the cell's point nearest the target
+    carrying the cell's highest z (never farther or lower than what stands there), the n_max
+    nearest cells kept. A random sample of a cluttered table missed the tall neighbour beside
+    a can, and the fingers then came down on it."""
     if len(all_m) == 0:
         return None
     r_target = 0.5 * float(np.hypot(ext[0], ext[1])) if ext is not None else 0.04
     d = np.linalg.norm(all_m[:, :2] - c[:2], axis=1)
     keep = (all_m[:, 2] > 0.01) & (all_m[:, 2] < 0.35) & (d > r_target + 0.012)
     keep &= d < OBSTACLE_RADIUS_M
-    P = all_m[keep, :3]
-    if len(P) > n_max:
-        P = P[np.random.default_rng(0).choice(len(P), n_max, replace=False)]
-    return P if len(P) else None
+    P, d = all_m[keep, :3], d[keep]
+    if len(P) == 0:
+        return None
+    cells = np.floor(P[:, :2] / OBSTACLE_CELL_M).astype(np.int64)
+    _, cell = np.unique(cells, axis=0, return_inverse=True)
+    cell = cell.ravel()
+    top = np.full(cell.max() + 1, -np.inf)
+    np.maximum.at(top, cell, P[:, 2])
+    order = np.lexsort((d, cell))  # by cell, nearest first
+    first = order[np.r_[True, cell[order][1:] != cell[order][:-1]]]
+    out = np.column_stack([P[first, :2], top[cell[first]]])
+    return out[np.argsort(d[first], kind="stable")[:n_max]]
 
 
 def load_points(all_m, c, ext, n_max: int = 300) -> np.ndarray | None:

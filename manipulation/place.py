@@ -296,7 +296,7 @@ def place_commands(plan: PlacePlan, grasp: GraspPlan, q_lift_rad: np.ndarray,
     out += [
         ("carry", JointMove(plan.q_carry_rad, v, a)),
         ("lower", LinearMove(plan.T_base_release, place.speed_m_s, config.linear_accel_m_s2)),
-        ("release", GripperMove(grasp.opening_m)),
+        ("release", GripperMove(grasp.opening_m - grasp.slack_m)),  # not into the slack
         ("retreat", LinearMove(plan.T_base_retreat, place.speed_m_s, config.linear_accel_m_s2)),
     ]
     return out

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from manipulation.pick_target import (
+    OBSTACLE_CELL_M,
     PickTarget,
     grasp_shape,
+    obstacle_points,
     pick_target,
     target_from_points,
 )
@@ -231,3 +233,36 @@ def test_a_flat_sided_box_is_as_wide_as_its_faces_not_their_noise():
     across = (noisy[:, :2] - c[:2]) @ [-np.sin(yaw), np.cos(yaw)]
     hidden = noisy[~((across < -0.02) & (noisy[:, 2] < 0.05))]  # one long face unseen
     assert grasp_shape(hidden, "box", None)[2][1] == grasp_shape(hidden, "mug", None)[2][1]
+
+
+def test_a_round_class_seen_as_a_near_square_closes_on_its_longer_side():
+    # a can whose arc the views did not catch: 67 x 58 mm of points. The narrower side is a
+    # side the views missed, so the grasp takes the longer as the diameter (a square: any yaw
+    # may then close on it, to clear a neighbour); a box keeps its rectangle
+    pts = _box_points(np.array([0.6, 0.1, 0.06]), np.array([0.067, 0.058, 0.12]), 0.3)
+    _, _, ext_can, _ = grasp_shape(pts, "can", None)
+    _, _, ext_box, _ = grasp_shape(pts, "box", None)
+    assert ext_can[0] == ext_can[1] == pytest.approx(0.067, abs=0.003)
+    assert ext_box[1] == pytest.approx(0.058, abs=0.003)
+
+
+def test_the_neighbours_height_map_keeps_the_nearest_and_highest_of_every_cell():
+    # a dense cluttered table: far more neighbour points than the map holds. A random sample
+    # of them missed the tall thin neighbour beside the target; the map never does
+    c = np.array([0.7, 0.0, 0.06])
+    rng = np.random.default_rng(3)
+    far = np.column_stack([rng.uniform(0.5, 0.9, 40000), rng.uniform(-0.2, 0.2, 40000),
+                           rng.uniform(0.02, 0.05, 40000)])  # fmt: skip
+    far = far[np.linalg.norm(far[:, :2] - c[:2], axis=1) > 0.12]
+    pole = np.column_stack([np.full(60, 0.7), np.full(60, 0.062), np.linspace(0.02, 0.21, 60)])
+    scene = np.vstack([far, pole])
+    obs = obstacle_points(scene, None, c, (0.06, 0.06, 0.12), n_max=500)
+    assert len(obs) == 500
+    d = np.linalg.norm(obs[:, :2] - c[:2], axis=1)
+    assert d.min() == pytest.approx(0.062, abs=1e-9)  # the pole, nearest of all
+    assert obs[np.argmin(d), 2] == pytest.approx(0.21)  # at its top height
+    # each kept cell is a real point's plan position, and no cell lost its highest point
+    cells = np.floor(scene[:, :2] / OBSTACLE_CELL_M).astype(int)
+    kept = np.floor(obs[:, :2] / OBSTACLE_CELL_M).astype(int)
+    for k, z in zip(kept[:50], obs[:50, 2], strict=True):
+        assert z == scene[(cells == k).all(1), 2].max()

@@ -47,7 +47,8 @@ def test_inside_a_bowl_releases_above_its_rim_at_its_centre():
     assert stages[-4:] == ["carry", "lower", "release", "retreat"]
     cmds = dict(place_commands(plan, g, q_lift, CFG))
     assert isinstance(cmds["carry"], JointMove) and isinstance(cmds["lower"], LinearMove)
-    assert isinstance(cmds["release"], GripperMove) and cmds["release"].opening_m == g.opening_m
+    assert isinstance(cmds["release"], GripperMove)
+    assert cmds["release"].opening_m == g.opening_m - g.slack_m  # not into the pick's slack
 
 
 @pytest.mark.parametrize(("relation", "axis", "sign"),

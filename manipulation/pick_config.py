@@ -34,8 +34,10 @@ class PickConfig:
     retreat_on_failure: after a failed grasp open the fingers and go back up to the pre-grasp
         height (best effort); open_wide: a body grasp opens its fingers as wide as the stroke
         and the neighbours allow (keeping min_finger_clearance_m), not just the perceived
-        width + margin: a mask that missed part of the object gives too small a width, and
-        the fingers then came down on it (GraspPlan.slack_m)."""
+        width + margin (GraspPlan.slack_m): a mask that missed part of the object gives too
+        small a width, and the fingers then came down on it. Off by default: on fresh seeds
+        it fixed none and, for a cube on a box perceived as one tall object, reached around
+        the box and lifted it (the wrong object moved: worse than a failed grasp)."""
 
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
@@ -56,7 +58,7 @@ class PickConfig:
     )  # fmt: skip
     min_finger_clearance_m: float = 0.008
     retreat_on_failure: bool = True
-    open_wide: bool = True
+    open_wide: bool = False
 
     @classmethod
     def for_safety(cls, safety: SafetyConfig, **fields) -> PickConfig:

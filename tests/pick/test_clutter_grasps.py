@@ -65,18 +65,19 @@ def test_low_obstacles_are_passed_over_and_tall_ones_block():
 
 
 def test_the_fingers_open_as_wide_as_the_neighbours_allow():
-    # a perceived width of 30 mm (a mask that missed half the cube) opens to the stroke on a
-    # free table, to what a neighbour leaves beside it, and not at all when already tight
+    # with open_wide (off by default), a perceived width of 30 mm (a mask that missed half
+    # the cube) opens to the stroke on a free table and to what a neighbour leaves beside it
     c = np.array([0.65, 0.0, 0.03])
+    cfg = PickConfig(open_wide=True)
     free = plan_grasp(c, HOME_Q_RAD, extent_m=(0.06, 0.03, 0.06),
-                      principal_axis_xy=np.array([1.0, 0.0]))  # fmt: skip
-    cfg = PickConfig()
+                      principal_axis_xy=np.array([1.0, 0.0]), config=cfg)  # fmt: skip
     assert free.opening_m == pytest.approx(cfg.gripper.stroke_m)
     assert free.slack_m == pytest.approx(cfg.gripper.stroke_m - 0.05)
     y = free.T_base_grasp[:2, 1]  # the closing direction
     wall = np.array([[*(c[:2] + 0.06 * y), 0.1]])
     near = plan_grasp(c, HOME_Q_RAD, extent_m=(0.06, 0.03, 0.06),
-                      principal_axis_xy=np.array([1.0, 0.0]), obstacles_xy_m=wall)  # fmt: skip
+                      principal_axis_xy=np.array([1.0, 0.0]), obstacles_xy_m=wall,
+                      config=cfg)  # fmt: skip
     assert 0.05 < near.opening_m < cfg.gripper.stroke_m
     clear = finger_clearance_m(near.T_base_grasp, near.opening_m, wall, cfg.gripper)
     assert clear >= cfg.min_finger_clearance_m

@@ -261,9 +261,9 @@ def obstacle_points(all_m, target_m, c, ext, n_max: int = 2000) -> np.ndarray | 
     if len(P) == 0:
         return None
     cells = np.floor(P[:, :2] / OBSTACLE_CELL_M).astype(np.int64)
-    _, cell = np.unique(cells, axis=0, return_inverse=True)
-    cell = cell.ravel()
-    top = np.full(cell.max() + 1, -np.inf)
+    uniq, cell = np.unique(cells, axis=0, return_inverse=True)
+    cell = cell.ravel()  # (N,) on every numpy version
+    top = np.full(len(uniq), -np.inf)
     np.maximum.at(top, cell, P[:, 2])
     order = np.lexsort((d, cell))  # by cell, nearest first
     first = order[np.r_[True, cell[order][1:] != cell[order][:-1]]]

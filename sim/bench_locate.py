@@ -69,7 +69,7 @@ def measure_locate(
               "providers": {}}  # fmt: skip
     for geo in geometries:
         loc = Localizer.from_config(LocalizerConfig(geometry=geo))
-        rows: dict[str, list[dict]] = {"first": [], **{k: [] for k, _ in LATER_QUERIES}}
+        rows: dict[str, list[dict]] = {kind: [] for kind in queries}
         failures = []
         for r in range(runs + 1):
             cap = _capture(views, r, geo == "posefree")

@@ -13,6 +13,16 @@ true candidates.
 
 ``--scan``: the sim wrist rig's own scan instead (sim/episodes/rig.py, the SimBackend moving the
 wrist camera), on training-range scene seeds from 70,000 (as benchmarks/fit_wrist_presence.py).
+
+``--shift AXIS ...``: the fixed rig's captures of shifted worlds (sim/shift.py) drawn on
+training-range seeds from 72,100 (apart from every benchmark's and from the 70,000 block), with
+every trained class asked, present or not: a candidate of a class the capture does not hold
+is a confusion too (the absent target the competition must refuse). Only classes whose
+presence passes the threshold count, since the others are refused before the competition.
+Also printed per query: the share of present classes whose true object survives, and of
+found absent classes left with no candidate.
+
+    MUJOCO_GL=egl python benchmarks/fit_class_margin.py --shift all --scenes 120
 """
 
 from __future__ import annotations
@@ -59,27 +69,85 @@ def _scan(n, seed=70_000):
         yield cap, np.array([s.center_world for s in states]), [s.cls for s in states]
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default="data/wrist")
-    ap.add_argument("--scenes", type=int, default=60)
-    ap.add_argument("--scan", action="store_true", help="the sim wrist rig's scan (seeds 70,000+)")
-    args = ap.parse_args()
-    loc = Localizer.from_config(LocalizerConfig())
-    classes = loc.words.classes
-    true_m, conf_m = [], []
-    for cap, centers, cls in _scan(args.scenes) if args.scan else _datagen(args.data, args.scenes):
+def _shifted(n, axes, seed=72_100):
+    """(capture, true centres, classes) of the fixed rig in n shifted scenes."""
+    from importlib import resources
+
+    from sim.objects import load_vocabulary
+    from sim.scene_yaml import load_scene
+    from sim.shift import shift_objects, shift_scene
+    from sim.world import World
+
+    vocab = load_vocabulary()
+    base = load_scene(str(resources.files("scenes") / "tabletop_random.yaml"))
+    for k in range(n):
+        s = seed + k
+        cfg = base.with_objects(shift_objects(base, axes, s, vocab))
+        with World(shift_scene(cfg, axes, s), seed=s) as w:
+            cap = w.capture_with_masks(w.fixed_camera_names).capture
+            states = w.object_states()
+        yield cap, np.array([s.center_world for s in states]), [s.cls for s in states]
+
+
+def _queries(loc, captures, classes, every_class: bool):
+    """Per (capture, asked class) whose presence passes: [(margin, is_true)] per candidate."""
+    for cap, centers, cls in captures:
+        cap = loc.fit_capture(cap)
         state = loc.set_capture(cap)
-        maps = class_maps(loc.backbone, state.image_feats, classes, state.geometry.hw)
-        for c in sorted(set(cls) & set(classes)):
+        maps = class_maps(loc.backbone, state.image_feats, classes, state.geometry.hw,
+                          state.layout)  # fmt: skip
+        asked = classes if every_class else sorted(set(cls) & set(classes))
+        for c in asked:
             prop = loc.propose(cap, c)
+            if every_class and prop.presence < loc.presence_threshold_for(cap):
+                continue
+            cands = []
             for inst in prop.instances:
                 d = np.linalg.norm(centers - inst.center_m, axis=1)
                 j = int(np.argmin(d))
                 if d[j] > MATCH_M:
                     continue
                 m = class_margin(instance_class_scores(inst, prop.probs, maps, 0.5), c)
-                (true_m if cls[j] == c else conf_m).append(m)
+                cands.append((m, cls[j] == c))
+            yield c in cls, cands
+
+
+def _drop(margin):
+    """Drop every candidate whose class margin is below -margin."""
+    return lambda cands: [(m, ok) for m, ok in cands if m >= -margin]
+
+
+def _tie_break(fallback):
+    """Keep the candidates their own class explains best; when none is, keep them all if the
+    best is beaten by at most ``fallback``, else none."""
+
+    def rule(cands):
+        won = [(m, ok) for m, ok in cands if m >= 0.0]
+        if won or not cands:
+            return won
+        return cands if max(m for m, _ in cands) >= -fallback else []
+
+    return rule
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default="data/wrist")
+    ap.add_argument("--scenes", type=int, default=60)
+    ap.add_argument("--scan", action="store_true", help="the sim wrist rig's scan (seeds 70,000+)")
+    ap.add_argument("--shift", nargs="+", default=None, help="shifted worlds, fixed rig")
+    args = ap.parse_args()
+    loc = Localizer.from_config(LocalizerConfig())
+    classes = loc.words.classes
+    if args.shift:
+        from sim.shift import parse_axes
+
+        captures = _shifted(args.scenes, parse_axes(args.shift))
+    else:
+        captures = _scan(args.scenes) if args.scan else _datagen(args.data, args.scenes)
+    queries = list(_queries(loc, captures, classes, every_class=bool(args.shift)))
+    true_m = [m for _, cands in queries for m, ok in cands if ok]
+    conf_m = [m for _, cands in queries for m, ok in cands if not ok]
     t, f = np.array(true_m), np.array(conf_m)
     print(f"true candidates {len(t)}, confusions {len(f)}")
     print("true margin quantiles 1/5/50%:", np.quantile(t, [0.01, 0.05, 0.5]).round(3))
@@ -91,6 +159,21 @@ def main() -> int:
             f"margin {mg:.2f}: true kept {(t >= -mg).mean():.3f}, confusions dropped {drop_f:.3f}"
         )
     print(f"chosen (keeps 99% of true candidates): {max(0.0, -float(np.quantile(t, 0.01))):.3f}")
+    present = [c for here, c in queries if here]
+    absent = [c for here, c in queries if not here]
+    print(f"queries: {len(present)} present classes, {len(absent)} absent ones found present")
+    rules = [("no competition", lambda c: c)]
+    rules += [(f"drop below -{mg:.2f}", _drop(mg)) for mg in (0.0, 0.1, 0.2)]
+    rules += [(f"tie-break, fall back above -{t:.2f}", _tie_break(t))
+              for t in (0.0, 0.05, 0.1, 0.2, 0.3, 1.0)]  # fmt: skip
+    print("rule | present: object kept | present: only true candidates | absent: none left")
+    for name, rule in rules:
+        res_p = [rule(c) for c in present]
+        res_a = [rule(c) for c in absent]
+        kept = np.mean([any(ok for _, ok in r) for r in res_p]) if present else 0.0
+        clean = np.mean([bool(r) and all(ok for _, ok in r) for r in res_p]) if present else 0.0
+        empty = np.mean([not r for r in res_a]) if absent else 0.0
+        print(f"{name} | {kept:.3f} | {clean:.3f} | {empty:.3f}")
     return 0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from perception.proposals import Proposal
 from perception.result import Instance
-from perception.upright import Layout, turn_back
+from perception.upright import Layout, turn_back_maps
 
 
 def instance_class_scores(
@@ -73,11 +73,11 @@ def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
 
     maps = {}
     for c in classes:
-        out = backbone.condition(image_feats, backbone.encode_text(c).select(0))
+        logits = backbone.mask_logits(image_feats, backbone.encode_text(c).select(0))
         if layout is not None:
-            out = turn_back(out, layout, image_feats.grid_hw)
+            logits = turn_back_maps(logits, layout)
         with torch.inference_mode():
-            up = F.interpolate(out.mask_logits[:, None].float(), size=hw, mode="bilinear")
+            up = F.interpolate(logits[:, None].float(), size=hw, mode="bilinear")
             maps[c] = torch.sigmoid(up[:, 0]).numpy()
     return maps
 

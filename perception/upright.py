@@ -113,23 +113,26 @@ def turn_back(out, layout: Layout, grid_hw: tuple[int, int]):
     """A BackboneOutput of turned (and padded) views with its spatial tensors (memory tokens
     on the grid_hw grid, pixel embeddings, mask logits) turned back to, and cropped to, the
     views' own pixels; its grid_hw and image_hw are then the views' own."""
+    if not any(layout.turns) and not any(layout.pad):
+        return out
+    n = out.memory.shape[0]
+    mem = out.memory.reshape(n, grid_hw[0], grid_hw[1], -1).permute(0, 3, 1, 2)
+    mem = turn_back_maps(mem, layout)
+    own_grid = tuple(mem.shape[-2:])
+    mem = mem.permute(0, 2, 3, 1).reshape(n, own_grid[0] * own_grid[1], -1)
+    mask = None if out.mask_logits is None else turn_back_maps(out.mask_logits, layout)
+    return dataclasses.replace(
+        out, memory=mem, pixel_embed=turn_back_maps(out.pixel_embed, layout), mask_logits=mask,
+        grid_hw=own_grid, image_hw=layout.hw,
+    )  # fmt: skip
+
+
+def turn_back_maps(x, layout: Layout):
+    """x (N, ..., h, w), maps of the turned (and padded) views -> turned back to, and cropped
+    to, the views' own pixels."""
     import torch
 
     if not any(layout.turns) and not any(layout.pad):
-        return out
-    full = layout.padded_hw
-
-    def back(x: torch.Tensor) -> torch.Tensor:  # x: (N, ..., h, w)
-        turned = torch.stack([torch.rot90(x[i], -k, (-2, -1)) for i, k in enumerate(layout.turns)])
-        return _crop(turned, layout, full)
-
-    n = out.memory.shape[0]
-    mem = out.memory.reshape(n, grid_hw[0], grid_hw[1], -1).permute(0, 3, 1, 2)
-    mem = back(mem)
-    own_grid = tuple(mem.shape[-2:])
-    mem = mem.permute(0, 2, 3, 1).reshape(n, own_grid[0] * own_grid[1], -1)
-    mask = None if out.mask_logits is None else back(out.mask_logits)
-    return dataclasses.replace(
-        out, memory=mem, pixel_embed=back(out.pixel_embed), mask_logits=mask,
-        grid_hw=own_grid, image_hw=layout.hw,
-    )  # fmt: skip
+        return x
+    turned = torch.stack([torch.rot90(x[i], -k, (-2, -1)) for i, k in enumerate(layout.turns)])
+    return _crop(turned, layout, layout.padded_hw)

@@ -151,6 +151,11 @@ class SemanticBackbone(ABC):
     def condition(self, image: ImageFeatures, text: TextFeatures) -> BackboneOutput:
         """Apply one query (text batch of one) to cached image features."""
 
+    def mask_logits(self, image: ImageFeatures, text: TextFeatures):
+        """``condition(image, text).mask_logits`` (N, h, w) alone; a backbone overrides it
+        where the mask costs less than the whole output (a class map per trained word)."""
+        return self.condition(image, text).mask_logits
+
     def encode_text(self, texts: Sequence[str] | str) -> TextFeatures:
         """Encode B text queries with ``self.text_encoder`` (an object with ``encode``)."""
         encoder = getattr(self, "text_encoder", None)

@@ -140,7 +140,26 @@ class SimBackboneNet(nn.Module):
         """feats from ``encode`` (B views), optionally with ``FILM_INPUT`` (``film_input`` of
         its f8, computed once per capture: 40% of this path at 128 px); text_pooled
         (B, text_dim) or (1, text_dim)."""
-        f8, d2 = feats["f8"], feats["d2"]
+        c8, g2, b2 = self._modulated(feats, text_pooled)
+        h, w = c8.shape[-2:]
+        tokens = c8.flatten(2).transpose(1, 2)  # (B, L, w8)
+        memory = self.memory_proj(tokens)
+        pixel_embed, mask_logits = self._pixel_path(c8, feats["d2"], g2, b2)
+        presence = self.presence_head(tokens.amax(1))[:, 0]
+        return SimNetOutput(memory, pixel_embed, mask_logits, presence, (h, w))
+
+    def mask_logits(
+        self, feats: dict[str, torch.Tensor], text_pooled: torch.Tensor
+    ) -> torch.Tensor:
+        """``condition(feats, text_pooled).mask_logits`` (B, H/2, W/2) alone: without the
+        memory tokens and the presence head, a third less work (a class map per trained word)."""
+        c8, g2, b2 = self._modulated(feats, text_pooled)
+        return self._pixel_path(c8, feats["d2"], g2, b2)[1]
+
+    def _modulated(self, feats, text_pooled):
+        """The FiLM-modulated stride-8 features (B, w8, H/8, W/8) and the stride-2 FiLM
+        (gamma2, beta2), each (B, w2)."""
+        f8 = feats["f8"]
         b = f8.shape[0]
         if text_pooled.ndim != 2 or text_pooled.shape[1] != self.cfg.text_dim:
             raise ValueError(
@@ -152,16 +171,14 @@ class SimBackboneNet(nn.Module):
         g8, b8, g2, b2 = torch.split(film, self._film_split, 1)
         c8 = feats.get(FILM_INPUT)
         c8 = self.film_input(f8) if c8 is None else c8
-        c8 = F.relu(c8 * (1 + g8[..., None, None]) + b8[..., None, None]) + f8
-        h, w = c8.shape[-2:]
-        tokens = c8.flatten(2).transpose(1, 2)  # (B, L, w8)
-        memory = self.memory_proj(tokens)
+        return F.relu(c8 * (1 + g8[..., None, None]) + b8[..., None, None]) + f8, g2, b2
+
+    def _pixel_path(self, c8, d2, g2, b2):
+        """Pixel embeddings (B, d_pix, H/2, W/2) and mask logits (B, H/2, W/2)."""
         ctx = F.interpolate(self.ctx8(c8), size=d2.shape[-2:], mode="bilinear", align_corners=False)
         p = F.relu(d2 * (1 + g2[..., None, None]) + b2[..., None, None] + ctx)
         pixel_embed = self.pix_proj(p)
-        mask_logits = self.mask_head(pixel_embed)[:, 0]
-        presence = self.presence_head(tokens.amax(1))[:, 0]
-        return SimNetOutput(memory, pixel_embed, mask_logits, presence, (h, w))
+        return pixel_embed, self.mask_head(pixel_embed)[:, 0]
 
     def forward(
         self, images: torch.Tensor, text_pooled: torch.Tensor, phrases_per_image: int = 1
@@ -258,6 +275,14 @@ class SimBackbone(SemanticBackbone):
             mask_logits=out.mask_logits,
             presence_logit=out.presence_logit.amax(),
         )
+
+    def mask_logits(self, image: ImageFeatures, text: TextFeatures) -> torch.Tensor:
+        if len(text.texts) != 1:
+            raise ValueError(f"mask_logits takes one query, got {len(text.texts)}")
+        with torch.inference_mode():
+            if FILM_INPUT not in image.tensors:
+                image.tensors[FILM_INPUT] = self.net.film_input(image.tensors["f8"])
+            return self.net.mask_logits(image.tensors, text.pooled)
 
 
 def save_checkpoint(net: SimBackboneNet, path: str | Path, vocabulary: dict | None = None) -> Path:

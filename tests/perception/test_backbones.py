@@ -90,6 +90,16 @@ def test_text_conditioning_changes_output(sim_backbone) -> None:
     torch.testing.assert_close(a.memory, again.memory)
 
 
+def test_mask_logits_alone_equal_the_whole_outputs(sim_backbone) -> None:
+    feats = sim_backbone.encode_images(_rgb(3, 64, seed=2))
+    for phrase in ("red mug", "a box"):
+        text = sim_backbone.encode_text(phrase).select(0)
+        want = sim_backbone.condition(feats, text).mask_logits
+        torch.testing.assert_close(sim_backbone.mask_logits(feats, text), want, rtol=0, atol=0)
+    with pytest.raises(ValueError):
+        sim_backbone.mask_logits(feats, sim_backbone.encode_text(["a", "b"]))
+
+
 def test_image_features_are_cached_per_capture(sim_backbone, monkeypatch) -> None:
     rgb = _rgb(3, 64, seed=5)
     calls = []
@@ -185,6 +195,8 @@ def test_sam3_adapter_random_small_config(small_sam3) -> None:
     assert out.text_tokens.shape == (5, 256)  # start + 3 words + end, padding dropped
     for t in (out.memory, out.pixel_embed, out.mask_logits, out.presence_logit):
         assert torch.isfinite(t).all()
+    text = small_sam3.encode_text("the red mug").select(0)
+    assert torch.equal(small_sam3.mask_logits(feats, text), out.mask_logits)  # the base's
     other = small_sam3(rgb, "a green banana")  # cached image features, new text
     assert (other.memory - out.memory).abs().max() > 1e-4
     assert small_sam3.encode_images(rgb) is feats

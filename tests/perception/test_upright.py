@@ -14,6 +14,7 @@ from perception.upright import (
     crop_grid,
     plan_layout,
     turn_back,
+    turn_back_maps,
     turn_images,
     upright_turns,
 )
@@ -124,3 +125,14 @@ def test_turn_back_restores_each_views_pixels():
     assert torch.equal(back.pixel_embed, want.permute(0, 3, 1, 2))
     assert torch.equal(back.mask_logits, want[..., 0])
     assert turn_back(out, Layout((0, 0, 0), (8, 8)), (8, 8)) is out
+
+
+def test_turn_back_maps_turns_a_mask_alone_as_turn_back_does():
+    rng = np.random.default_rng(1)
+    lay = Layout((1, 0, 2), (6, 10), pad=(2, 2, 0, 0))  # 6 x 10 views padded to 10 x 10
+    x = torch.from_numpy(rng.normal(size=(3, 10, 10)).astype(np.float32))
+    out = _Out(torch.zeros(3, 100, 1), torch.zeros(3, 1, 10, 10), x)
+    want = turn_back(out, lay, grid_hw=(10, 10)).mask_logits
+    got = turn_back_maps(x, lay)
+    assert got.shape == (3, 6, 10) and torch.equal(got, want)
+    assert turn_back_maps(x, Layout((0, 0, 0), (10, 10))) is x

@@ -25,6 +25,8 @@ plain:
   - ["can you grab the can for me", "can"]
   - ["please get the plate", "plate"]
   - ["would you please hand me the bowl", "bowl"]
+  - ["pass me the cube", "cube"]
+  - ["could you pass the red mug", "red mug"]
   - ["I want the cube", "cube"]
   - ["I need the mug", "mug"]
   - ["give me the ball", "ball"]

@@ -61,8 +61,12 @@ class LocalizerConfig:
     qualified object leaves that second pass one candidate (measured worse on training
     scenes, perception/training/README.md); class_competition: without a decoder, drop a
     candidate another trained class word explains better than its own by more than
-    class_margin (perception/competition.py; off: at margin 0 it measured 2.5 points worse on
-    the wrist rig, absent targets better, true cans dropped, perception/training/README.md);
+    class_margin (perception/competition.py): an apple asked for where only a red ball
+    stands is refused, not the ball picked. A relation's reference that the competition
+    would leave with no instance keeps its instances (the reference only orients the search;
+    its presence already passed); the target has no such fallback. The margin (0.05) keeps
+    99.8% of present targets on training-range scenes of the easy world
+    (benchmarks/fit_class_margin.py --shift none; at 0: 94.2%);
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -83,8 +87,8 @@ class LocalizerConfig:
     lexicon: str = "auto"
     instances: InstanceConfig = field(default_factory=InstanceConfig)
     decoder_qualifier: bool = False
-    class_competition: bool = False
-    class_margin: float = 0.0
+    class_competition: bool = True
+    class_margin: float = 0.05
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
     upright: bool = True
@@ -287,11 +291,13 @@ class Localizer:
         qualifier_index: int,
         timings: dict,
         threshold: float | None = None,
+        reference: bool = False,
     ) -> Proposal:
         """One object phrase's instances; a generic head (or a word naming several classes)
         unites its classes' instances. With ``threshold``, a class whose own presence is below
         it adds no instances: by the calibrated rule it is not on the table, so its weak
-        false positives must not become "the smallest thing"."""
+        false positives must not become "the smallest thing". reference: a relation's
+        reference keeps its instances where the class competition would drop them all."""
         phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
@@ -314,9 +320,10 @@ class Localizer:
                     state.layout,
                 )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
-            prop = compete(prop, state.class_maps, phrase.head,
+            kept = compete(prop, state.class_maps, phrase.head,
                            self.config.instances.mask_threshold, self.config.class_margin,
                            consensus)  # fmt: skip
+            prop = prop if reference and not kept.instances else kept
             timings["competition"] = timings.get("competition", 0.0) + time.perf_counter() - t0
         return prop
 
@@ -354,7 +361,9 @@ class Localizer:
             seen: dict[ObjectPhrase, list[Instance]] = {}
             for ref in parsed.relation.references:
                 if ref not in seen:
-                    r_inst, r_presence, *_ = self._propose_phrase(state, ref, 0, timings, threshold)
+                    r_inst, r_presence, *_ = self._propose_phrase(
+                        state, ref, 0, timings, threshold, reference=True
+                    )
                     seen[ref] = r_inst if r_presence >= threshold else []
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])

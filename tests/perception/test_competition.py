@@ -74,7 +74,7 @@ def test_the_localizer_asks_each_class_word_once_per_capture(monkeypatch):
     # each class word once for the maps; "mug" and "bowl" once more as the queries themselves
     counts = {c: asked.count(c) for c in loc.words.classes}
     assert counts == {c: 2 if c in ("mug", "bowl") else 1 for c in loc.words.classes}
-    off = Localizer.from_config(LocalizerConfig())  # off by default
+    off = Localizer.from_config(LocalizerConfig(class_competition=False))
     monkeypatch.setattr(off.backbone, "encode_text", spy)
     asked.clear()
     off.locate(cap, "the mug")
@@ -92,3 +92,40 @@ def test_compete_reads_presence_from_the_instances_it_keeps():
     assert out.instances == [left] and out.presence == pytest.approx(0.7)
     assert compete(prop, maps, "box", 0.5, 0.0, consensus_presence=False).presence == 0.95
     assert compete(prop, maps, "box", 0.5, 1.0, True) is prop  # nothing dropped: unchanged
+
+
+@pytest.fixture(scope="module")
+def default_capture():
+    from sim.world import World
+
+    with World(seed=0) as world:  # red mug, white bowl, green cube, yellow ball, blue bottle
+        return world.capture()
+
+
+def test_a_lookalike_of_an_absent_class_is_refused(default_capture):
+    from perception.localizer import Localizer, LocalizerConfig
+
+    assert LocalizerConfig().class_competition  # on by default
+    loc = Localizer.from_config(LocalizerConfig(class_margin=0.0))
+    assert loc.locate(default_capture, "the apple").status == "not_found"  # the ball's lookalike
+    assert loc.locate(default_capture, "the ball").status == "found"
+    off = Localizer.from_config(LocalizerConfig(class_competition=False))
+    assert off.locate(default_capture, "the apple").status == "found"  # what it refuses
+
+
+def test_a_reference_keeps_its_instances_where_the_competition_drops_them_all(
+    default_capture, monkeypatch
+):
+    import perception.localizer as localizer
+
+    loc = localizer.Localizer.from_config(localizer.LocalizerConfig())
+    monkeypatch.setattr(localizer, "compete", lambda prop, *a: prop._replace(instances=[]))
+    assert loc.locate(default_capture, "the ball").status == "not_found"  # a target: dropped
+    res = loc.locate(default_capture, "the mug left of the bowl")
+    assert res.status == "not_found" and "reference" not in res.message  # the target dropped
+    monkeypatch.setattr(
+        localizer, "compete",
+        lambda prop, maps, head, *a: prop._replace(instances=[]) if head == "bowl" else prop,
+    )  # fmt: skip
+    res = loc.locate(default_capture, "the mug left of the bowl")
+    assert res.status == "found", res.message  # the bowl kept as the reference

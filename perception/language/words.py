@@ -49,7 +49,7 @@ _VERBS = (
     "select", "get me", "collect", "hold", "retrieve", "pick out", "take hold of", "go get",
     "go and get", "grab me", "fetch me", "i want", "i need", "i would like", "can i have",
     "may i have", "could i have", "give", "hand", "choose", "pick up for me", "take out",
-    "get hold of", "lift out", "pass me", "pass",
+    "get hold of", "lift out", "pass me", "pass", "hand over", "bring over", "grab hold of",
 )  # fmt: skip
 _PLACE_VERBS = (
     "put", "place", "move", "set", "drop", "put down", "place down", "set down", "stack",

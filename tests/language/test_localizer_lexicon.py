@@ -67,7 +67,9 @@ def test_the_backbone_gets_trained_words_and_the_result_lists_them(backbone, wor
 
     rec = _Recording(backbone)
     lex = Lexicon(VOCAB, WordNet(wordnet_root))
-    loc = Localizer(rec, None, build_provider("calibrated"), LocalizerConfig(), lex)
+    # the class competition's maps ask every class word too: off, to see the phrases alone
+    cfg = LocalizerConfig(class_competition=False)
+    loc = Localizer(rec, None, build_provider("calibrated"), cfg, lex)
     r = loc.locate(_capture(), "the crimson cup left of the carton")
     assert rec.texts == ["red mug", "box"]
     assert [(s.word, s.concept) for s in r.substitutions] == [

@@ -14,6 +14,8 @@ true candidates.
 ``--scan``: the sim wrist rig's own scan instead (sim/episodes/rig.py, the SimBackend moving the
 wrist camera), on training-range scene seeds from 70,000 (as benchmarks/fit_wrist_presence.py).
 
+``--scan`` and ``--shift`` ask every trained class, present or not (below).
+
 ``--shift AXIS ...``: the fixed rig's captures of shifted worlds (sim/shift.py) drawn on
 training-range seeds from 72,100 (apart from every benchmark's and from the 70,000 block), with
 every trained class asked, present or not: a candidate of a class the capture does not hold
@@ -145,7 +147,7 @@ def main() -> int:
         captures = _shifted(args.scenes, parse_axes(args.shift))
     else:
         captures = _scan(args.scenes) if args.scan else _datagen(args.data, args.scenes)
-    queries = list(_queries(loc, captures, classes, every_class=bool(args.shift)))
+    queries = list(_queries(loc, captures, classes, every_class=bool(args.shift or args.scan)))
     true_m = [m for _, cands in queries for m, ok in cands if ok]
     conf_m = [m for _, cands in queries for m, ok in cands if not ok]
     t, f = np.array(true_m), np.array(conf_m)
@@ -163,7 +165,7 @@ def main() -> int:
     absent = [c for here, c in queries if not here]
     print(f"queries: {len(present)} present classes, {len(absent)} absent ones found present")
     rules = [("no competition", lambda c: c)]
-    rules += [(f"drop below -{mg:.2f}", _drop(mg)) for mg in (0.0, 0.1, 0.2)]
+    rules += [(f"drop below -{mg:.2f}", _drop(mg)) for mg in (0.0, 0.05, 0.1, 0.15, 0.2)]
     rules += [(f"tie-break, fall back above -{t:.2f}", _tie_break(t))
               for t in (0.0, 0.05, 0.1, 0.2, 0.3, 1.0)]  # fmt: skip
     print("rule | present: object kept | present: only true candidates | absent: none left")

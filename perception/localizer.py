@@ -64,9 +64,12 @@ class LocalizerConfig:
     class_margin (perception/competition.py): an apple asked for where only a red ball
     stands is refused, not the ball picked. A relation's reference that the competition
     would leave with no instance keeps its instances (the reference only orients the search;
-    its presence already passed); the target has no such fallback. The margin (0.05) keeps
-    99.8% of present targets on training-range scenes of the easy world
-    (benchmarks/fit_class_margin.py --shift none; at 0: 94.2%);
+    its presence already passed); the target has no such fallback. The margin is the
+    smallest on a 0.05 grid that keeps >= 99.5% of present targets on training-range scenes
+    of the rig (benchmarks/fit_class_margin.py): 0.05 for fixed cameras (--shift none:
+    99.8%; at 0: 94.2%); class_margin_by_rig: the same for a capture's rig
+    (``capture.meta["rig"]``), the wrist camera's 0.15 (--scan: 100%, 99.2% at 0.10; a
+    close view of a can reads as a canister too);
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -89,6 +92,7 @@ class LocalizerConfig:
     decoder_qualifier: bool = False
     class_competition: bool = True
     class_margin: float = 0.05
+    class_margin_by_rig: tuple[tuple[str, float], ...] = (("wrist", 0.15),)
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
     upright: bool = True
@@ -235,6 +239,12 @@ class Localizer:
         cal = self.calibration
         return 0.5 if cal is None else cal.threshold_for(capture.meta.get("rig"))
 
+    def class_margin_for(self, capture: Capture) -> float:
+        """The class competition's margin for this capture's rig (``capture.meta["rig"]``)."""
+        return dict(self.config.class_margin_by_rig).get(
+            capture.meta.get("rig"), self.config.class_margin
+        )
+
     # ---- public -------------------------------------------------------------------------
 
     def rewrite(self, phrase: str) -> Rewrite:
@@ -292,12 +302,14 @@ class Localizer:
         timings: dict,
         threshold: float | None = None,
         reference: bool = False,
+        margin: float | None = None,
     ) -> Proposal:
         """One object phrase's instances; a generic head (or a word naming several classes)
         unites its classes' instances. With ``threshold``, a class whose own presence is below
         it adds no instances: by the calibrated rule it is not on the table, so its weak
         false positives must not become "the smallest thing". reference: a relation's
-        reference keeps its instances where the class competition would drop them all."""
+        reference keeps its instances where the class competition would drop them all;
+        margin: the competition's (default: the config's class_margin)."""
         phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
@@ -320,9 +332,9 @@ class Localizer:
                     state.layout,
                 )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
+            margin = self.config.class_margin if margin is None else margin
             kept = compete(prop, state.class_maps, phrase.head,
-                           self.config.instances.mask_threshold, self.config.class_margin,
-                           consensus)  # fmt: skip
+                           self.config.instances.mask_threshold, margin, consensus)  # fmt: skip
             prop = prop if reference and not kept.instances else kept
             timings["competition"] = timings.get("competition", 0.0) + time.perf_counter() - t0
         return prop
@@ -348,12 +360,13 @@ class Localizer:
         state = self.set_capture(capture)
         timings = dict(state.timings_s) if state is not before else {}  # a new capture's stages
         threshold = self.presence_threshold_for(capture)
+        margin = self.class_margin_for(capture)
         rank = parsed.target.rank
         qualifier_index = 0
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
         targets, presence, probs, model_probs, labels = self._propose_phrase(
-            state, parsed.target, qualifier_index, timings, threshold
+            state, parsed.target, qualifier_index, timings, threshold, margin=margin
         )
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []
@@ -362,7 +375,7 @@ class Localizer:
             for ref in parsed.relation.references:
                 if ref not in seen:
                     r_inst, r_presence, *_ = self._propose_phrase(
-                        state, ref, 0, timings, threshold, reference=True
+                        state, ref, 0, timings, threshold, reference=True, margin=margin
                     )
                     seen[ref] = r_inst if r_presence >= threshold else []
                     ref_all += seen[ref]

@@ -129,3 +129,19 @@ def test_a_reference_keeps_its_instances_where_the_competition_drops_them_all(
     )  # fmt: skip
     res = loc.locate(default_capture, "the mug left of the bowl")
     assert res.status == "found", res.message  # the bowl kept as the reference
+
+
+def test_the_margin_follows_the_captures_rig(default_capture):
+    import dataclasses
+
+    from perception.localizer import Localizer, LocalizerConfig
+
+    wrist = dataclasses.replace(default_capture, meta={**default_capture.meta, "rig": "wrist"})
+    loc = Localizer.from_config(LocalizerConfig())
+    assert loc.class_margin_for(default_capture) == 0.05 and loc.class_margin_for(wrist) == 0.15
+    # a margin that keeps everything on fixed cameras, none on the wrist: the apple (the
+    # ball's lookalike) found on one, refused on the other
+    cfg = LocalizerConfig(class_margin=1.0, class_margin_by_rig=(("wrist", 0.0),))
+    loc = Localizer.from_config(cfg)
+    assert loc.locate(default_capture, "the apple").status == "found"
+    assert loc.locate(wrist, "the apple").status == "not_found"

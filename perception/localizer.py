@@ -8,6 +8,7 @@ text-independent is cached per capture, so a second query costs only conditionin
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,15 +62,16 @@ class LocalizerConfig:
     qualified object leaves that second pass one candidate (measured worse on training
     scenes, perception/training/README.md); class_competition: without a decoder, drop a
     candidate another trained class word explains better than its own by more than
-    class_margin (perception/competition.py): an apple asked for where only a red ball
+    class_margin (perception/competition.py): a pear asked for where only a yellow ball
     stands is refused, not the ball picked. A relation's reference that the competition
     would leave with no instance keeps its instances (the reference only orients the search;
     its presence already passed); the target has no such fallback. The margin is the
     smallest on a 0.05 grid that keeps >= 99.5% of present targets on training-range scenes
     of the rig (benchmarks/fit_class_margin.py): 0.05 for fixed cameras (--shift none:
-    99.8%; at 0: 94.2%); class_margin_by_rig: the same for a capture's rig
-    (``capture.meta["rig"]``), the wrist camera's 0.15 (--scan: 100%, 99.2% at 0.10; a
-    close view of a can reads as a canister too);
+    99.8%; at 0: 94.2%); class_margin_by_rig: the margin for a capture's rig
+    (``capture.meta["rig"]``), inf for none: the wrist camera has none, since its fitted
+    0.15 (--scan) measured 2 and 4 points worse on fresh seeds (a close view of a can reads
+    as a canister too; benchmarks/results/competition_2026-12-24/);
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -92,7 +94,7 @@ class LocalizerConfig:
     decoder_qualifier: bool = False
     class_competition: bool = True
     class_margin: float = 0.05
-    class_margin_by_rig: tuple[tuple[str, float], ...] = (("wrist", 0.15),)
+    class_margin_by_rig: tuple[tuple[str, float], ...] = (("wrist", math.inf),)
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
     upright: bool = True
@@ -309,7 +311,7 @@ class Localizer:
         it adds no instances: by the calibrated rule it is not on the table, so its weak
         false positives must not become "the smallest thing". reference: a relation's
         reference keeps its instances where the class competition would drop them all;
-        margin: the competition's (default: the config's class_margin)."""
+        margin: the competition's (default: the config's class_margin; inf: none)."""
         phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
@@ -319,8 +321,10 @@ class Localizer:
             props, labels = present_proposals(props, list(self.phrase_labels(phrase)), threshold)
             return merge_proposals(props, labels)
         prop = props[0]
+        margin = self.config.class_margin if margin is None else margin
         if (
             self.config.class_competition
+            and math.isfinite(margin)
             and self.decoder is None
             and not self.words.open
             and phrase.head in self.words.classes
@@ -332,7 +336,6 @@ class Localizer:
                     state.layout,
                 )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
-            margin = self.config.class_margin if margin is None else margin
             kept = compete(prop, state.class_maps, phrase.head,
                            self.config.instances.mask_threshold, margin, consensus)  # fmt: skip
             prop = prop if reference and not kept.instances else kept

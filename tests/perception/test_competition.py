@@ -106,6 +106,8 @@ def test_a_lookalike_of_an_absent_class_is_refused(default_capture):
     from perception.localizer import Localizer, LocalizerConfig
 
     assert LocalizerConfig().class_competition  # on by default
+    default = Localizer.from_config(LocalizerConfig())
+    assert default.locate(default_capture, "the pear").status == "not_found"  # the ball's
     loc = Localizer.from_config(LocalizerConfig(class_margin=0.0))
     assert loc.locate(default_capture, "the apple").status == "not_found"  # the ball's lookalike
     assert loc.locate(default_capture, "the ball").status == "found"
@@ -138,7 +140,9 @@ def test_the_margin_follows_the_captures_rig(default_capture):
 
     wrist = dataclasses.replace(default_capture, meta={**default_capture.meta, "rig": "wrist"})
     loc = Localizer.from_config(LocalizerConfig())
-    assert loc.class_margin_for(default_capture) == 0.05 and loc.class_margin_for(wrist) == 0.15
+    assert loc.class_margin_for(default_capture) == 0.05
+    assert loc.class_margin_for(wrist) == float("inf")  # no competition on the wrist camera
+    assert loc.locate(wrist, "the pear").status == "found"  # the ball's lookalike, unchecked
     # a margin that keeps everything on fixed cameras, none on the wrist: the apple (the
     # ball's lookalike) found on one, refused on the other
     cfg = LocalizerConfig(class_margin=1.0, class_margin_by_rig=(("wrist", 0.0),))

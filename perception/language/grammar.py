@@ -138,6 +138,10 @@ class _Parser:
             raise self.refuse("no_object", "the command names no object; say which one")
         target, relation = self.object_phrase("target")
         self._fillers(particles=True)
+        if not self.placing and verb is not None and verb.split()[0] in W.RECIPIENT_VERBS:
+            if self._words()[:2] == ("to", "me"):  # "give the mug to me": as "give me the mug"
+                self.take(2, "recipient")
+                self._fillers(particles=True)
         if not self.placing and self._and_put_it():  # "pick up the cube and put it in the bowl"
             self.placing = True
         place = None

@@ -51,6 +51,8 @@ _VERBS = (
     "may i have", "could i have", "give", "hand", "choose", "pick up for me", "take out",
     "get hold of", "lift out", "pass me", "pass", "hand over", "bring over", "grab hold of",
 )  # fmt: skip
+# pick verbs that may name the operator as the one who receives: "give the mug to me"
+RECIPIENT_VERBS = ("give", "hand", "pass", "bring", "fetch", "get")
 _PLACE_VERBS = (
     "put", "place", "move", "set", "drop", "put down", "place down", "set down", "stack",
     "transfer", "lay", "leave", "deposit", "relocate", "pick up and put", "pick and place",
@@ -196,6 +198,8 @@ CONTRACTIONS = {
     "let's": "let us", "there's": "there is", "you're": "you are", "i'm": "i am",
     "which's": "which is", "won't": "will not", "can't": "can not", "cannot": "can not",
     "shouldn't": "should not", "wouldn't": "would not",
+    # typed without the apostrophe (the negations' bare forms are negation words already)
+    "thats": "that is", "whats": "what is", "theres": "there is",
 }  # fmt: skip
 
 

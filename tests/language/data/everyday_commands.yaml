@@ -30,6 +30,8 @@ plain:
   - ["hand over the mug", "mug"]
   - ["bring over the blue cube please", "blue cube"]
   - ["grab hold of the ball", "ball"]
+  - ["give the mug to me", "mug"]
+  - ["could you bring the red cube to me please", "red cube"]
   - ["I want the cube", "cube"]
   - ["I need the mug", "mug"]
   - ["give me the ball", "ball"]
@@ -150,6 +152,7 @@ size:
   - ["the cube that is small", "cube @smallest"]
 
 qualifier:
+  - ["pick up the cube thats on the right", "cube @rightmost"]
   - ["the nearest mug", "mug @nearest"]
   - ["the closest cube", "cube @nearest"]
   - ["the farthest ball", "ball @farthest"]
@@ -241,6 +244,7 @@ ordinal:
 
 relation:
   - ["the red mug left of the bowl", "red mug left_of(bowl)"]
+  - ["get the cube thats left of the bowl", "cube left_of(bowl)"]
   - ["the cube to the left of the mug", "cube left_of(mug)"]
   - ["the ball to the right of the box", "ball right_of(box)"]
   - ["the can right of the plate", "can right_of(plate)"]

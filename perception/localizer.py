@@ -302,16 +302,16 @@ class Localizer:
         phrase: ObjectPhrase,
         qualifier_index: int,
         timings: dict,
-        threshold: float | None = None,
+        threshold: float | None,
+        margin: float,
         reference: bool = False,
-        margin: float | None = None,
     ) -> Proposal:
         """One object phrase's instances; a generic head (or a word naming several classes)
         unites its classes' instances. With ``threshold``, a class whose own presence is below
         it adds no instances: by the calibrated rule it is not on the table, so its weak
-        false positives must not become "the smallest thing". reference: a relation's
-        reference keeps its instances where the class competition would drop them all;
-        margin: the competition's (default: the config's class_margin; inf: none)."""
+        false positives must not become "the smallest thing". margin: the class
+        competition's (``class_margin_for``; inf: none); reference: a relation's reference
+        keeps its instances where the competition would drop them all."""
         phrases = self.backbone_phrases(phrase)
         props = [
             self._propose(state, p, qualifier_index, timings, rewrite=self.words.open)
@@ -321,7 +321,6 @@ class Localizer:
             props, labels = present_proposals(props, list(self.phrase_labels(phrase)), threshold)
             return merge_proposals(props, labels)
         prop = props[0]
-        margin = self.config.class_margin if margin is None else margin
         if (
             self.config.class_competition
             and math.isfinite(margin)
@@ -369,7 +368,7 @@ class Localizer:
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
         targets, presence, probs, model_probs, labels = self._propose_phrase(
-            state, parsed.target, qualifier_index, timings, threshold, margin=margin
+            state, parsed.target, qualifier_index, timings, threshold, margin
         )
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []
@@ -378,7 +377,7 @@ class Localizer:
             for ref in parsed.relation.references:
                 if ref not in seen:
                     r_inst, r_presence, *_ = self._propose_phrase(
-                        state, ref, 0, timings, threshold, reference=True, margin=margin
+                        state, ref, 0, timings, threshold, margin, reference=True
                     )
                     seen[ref] = r_inst if r_presence >= threshold else []
                     ref_all += seen[ref]

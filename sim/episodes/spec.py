@@ -3,7 +3,7 @@
 Schema (``episodes: [...]``, one mapping per episode; an optional top-level ``scenes:`` mapping
 holds scenes that episodes share through YAML anchors, e.g. ``scene: *cup_plate``)::
 
-    - id: two-mugs-left                 # unique, [A-Za-z0-9_.-]+
+    - id: two-mugs-left                 # unique, [A-Za-z0-9_.+-]+
       scene:                            # optional; default: the default scene as is
         base: tabletop.yaml             # optional scene file (relative to this file, else the
                                         # packaged scenes/); default scenes/tabletop.yaml
@@ -57,7 +57,7 @@ PLACE_RELATION_NAMES = {
     "in_front_of": "in_front_of", "behind": "behind", "near": "near", "next_to": "near",
     "beside": "near",
 }  # fmt: skip
-_ID_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_ID_RE = re.compile(r"^[A-Za-z0-9_.+\-]+$")
 _KEYS = {"id", "scene", "command", "expect", "expect_failure", "type"}
 _SCENE_KEYS = {"base", "objects", "seed", "shift"}
 
@@ -254,7 +254,7 @@ def parse_episodes(doc, source: str = "<episodes>", base_dir: Path | None = None
         eid = d.get("id")
         if not isinstance(eid, str) or not _ID_RE.match(eid):
             raise EpisodeSpecError(
-                source, where, "id", f"{eid!r} must be a string of [A-Za-z0-9_.-]"
+                source, where, "id", f"{eid!r} must be a string of [A-Za-z0-9_.+-]"
             )
         where = repr(eid)
 

@@ -163,6 +163,18 @@ def test_an_episode_file_round_trips_a_shifted_episode(tmp_path):
     assert back[0].scene_config() == specs[0].scene_config()
 
 
+def test_an_episode_file_of_several_axes_loads_back(tmp_path):
+    """Ids of a world of some axes carry them joined with '+' (bench --shift noise clutter):
+    the file bench writes must load for `episode --episodes F --id ID`."""
+    from sim.episodes.generate import generate_episodes, write_episodes
+    from sim.episodes.spec import load_episodes
+
+    specs = generate_episodes(1, 2_000_000, ("plain",), ("clutter", "noise"))
+    assert "clutter+noise" in specs[0].id
+    write_episodes(tmp_path / "e.yaml", specs)
+    assert load_episodes(tmp_path / "e.yaml") == specs
+
+
 def test_varied_shapes_and_patterns_are_what_is_rendered_and_simulated():
     from sim.bench_sim import object_surface_errors
     from sim.objects import pattern_colours

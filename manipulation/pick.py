@@ -32,7 +32,7 @@ from manipulation.ik import ik_nearest
 from manipulation.motion import Command, GripperMove, JointMove, LinearMove
 from manipulation.pick_config import PickConfig, PickConfigError
 from manipulation.place import PLACE_REASONS, PlaceError, PlaceHook, checked_place_commands
-from manipulation.rim_grasp import plan_rim_grasp, rim_from_points
+from manipulation.rim_grasp import plan_rim_grasp, rim_from_points, rim_top_m, vessel_points
 from manipulation.safety import SafetyViolation, check_plan
 
 __all__ = [
@@ -240,8 +240,10 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
 
 def _radius_height_from_points(points_m: np.ndarray, c: np.ndarray) -> tuple[float, float]:
     P = np.asarray(points_m, dtype=float)
+    P = P[vessel_points(P, c)]
     r = np.hypot(P[:, 0] - c[0], P[:, 1] - c[1])
-    return float(np.percentile(r, 99.0)), float(P[:, 2].max())
+    R = float(np.percentile(r, 99.0))
+    return R, rim_top_m(P[:, 2], r, R)
 
 
 def pick(

@@ -55,6 +55,49 @@ class RimGraspConfig:
             raise GraspError("bad_input", "n_candidates >= 1, grip_depth_m > 0, wall_m > 0 needed")
 
 
+SHELL_M = 0.005  # vessel_points reads the points' distances from the axis in shells this wide ...
+SHELL_MIN_SHARE = 0.03  # ... and the vessel ends at the first one holding fewer than this share
+# of the fullest shell's points
+
+
+def vessel_points(points_m: np.ndarray, centroid_m: np.ndarray) -> np.ndarray:
+    """Boolean keep-mask (N,) of a vessel's points (N, 3) [m]: those inside the first shell
+    around its vertical axis through centroid_m (3,), going out from the fullest one, that holds
+    fewer than SHELL_MIN_SHARE of the fullest one's points. A vessel's wall and rim fill their
+    shells; what lies beyond is a thin tail: a clump of a neighbour's or the table's points in
+    one view's mask (10 of 789 points 9 cm out in a cluttered scene), or a depth camera's noise
+    and a touching neighbour's edge (58 of 4,858 points up to 4 cm out on the D435 model).
+    A 99th-percentile radius through them put the fingers 2-3 cm outside the rim."""
+    P = np.asarray(points_m, dtype=float)
+    r = np.hypot(P[:, 0] - centroid_m[0], P[:, 1] - centroid_m[1])
+    counts = np.bincount((r / SHELL_M).astype(int))
+    peak = int(np.argmax(counts))
+    thin = np.flatnonzero(counts[peak:] < SHELL_MIN_SHARE * counts[peak])
+    if len(thin) == 0:
+        return np.ones(len(P), dtype=bool)
+    return r < (peak + int(thin[0])) * SHELL_M
+
+
+RIM_BAND = 0.93  # the rim's points: at least this share of the outer radius from the axis ...
+RIM_TOP_PERCENTILE = 75.0  # ... and the rim top is this percentile of their heights
+
+
+def rim_top_m(z_m: np.ndarray, r_m: np.ndarray, outer_radius_m: float) -> float:
+    """The rim top [m] of a vessel from its points' heights z_m (N,) and distances from its
+    axis r_m (N,) [m]: the RIM_TOP_PERCENTILE-th percentile of the heights of the points in the
+    outer band (RIM_BAND x outer_radius_m and out), the rim and the top of the outer wall. The
+    highest point is the top with exact depth, but a depth camera's noise lifts it: on the
+    D435 model 10-18 mm over plates 28 mm tall (the pads then closed over the rim, on air);
+    on development scenes (seeds 25.2M, 25.3M, 25.5M) this estimate was within -2 / +4 mm of
+    the truth with the sensor model (17 vessels; the highest point: +4 to +60 mm) and within
+    +1.3 mm with exact depth (21). Falls back to the highest point when the band is empty."""
+    z, r = np.asarray(z_m, dtype=float), np.asarray(r_m, dtype=float)
+    band = z[r >= RIM_BAND * outer_radius_m]
+    if len(band) < 4:
+        return float(z.max())
+    return float(min(np.percentile(band, RIM_TOP_PERCENTILE), z.max()))
+
+
 def rim_from_points(
     points_m: np.ndarray, centroid_m: np.ndarray, config: RimGraspConfig = RimGraspConfig()
 ) -> tuple[float, float] | None:
@@ -63,9 +106,10 @@ def rim_from_points(
     P = np.asarray(points_m, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 8 or not np.all(np.isfinite(P)):
         raise GraspError("bad_input", f"points_m must be finite (N>=8, 3), got {P.shape}")
-    top = float(P[:, 2].max())
+    P = P[vessel_points(P, centroid_m)]
     r = np.hypot(P[:, 0] - centroid_m[0], P[:, 1] - centroid_m[1])
     r_out = float(np.percentile(r, 99.0))
+    top = rim_top_m(P[:, 2], r, r_out)
     band = r[P[:, 2] >= top - config.ring_band_m]
     if r_out <= 0.0 or len(band) < 4:
         return None

@@ -7,7 +7,7 @@ import pytest
 
 from manipulation.grasp import GraspError
 from manipulation.pick import PickConfig, pick, plan_grasp
-from manipulation.rim_grasp import RimGraspConfig, plan_rim_grasp, rim_from_points
+from manipulation.rim_grasp import RimGraspConfig, plan_rim_grasp, rim_from_points, rim_top_m
 from sim.backend import SimBackend
 
 Q_HOME = np.array([2.7858, -1.9337, 2.0687, -1.7058, -1.5708, 1.2150])
@@ -147,6 +147,43 @@ def test_thin_rim_from_points_and_wide_refusal():
     assert e.value.reason == "too_wide" and "not a thin rim" in str(e.value)
     with pytest.raises(ValueError):
         PickConfig(approach_speed_m_s=0.0)
+
+
+def _bowl_seen_from_above(rng, c, r_out, height, n=1200):
+    """A bowl's points as cameras above it see them: the inner wall, the rim (the outer 7% of
+    the radius, at the top) and the upper outer wall."""
+    k = n // 3
+    a = rng.uniform(0, 2 * math.pi, 3 * k)
+    r = np.concatenate([rng.uniform(0.6, 0.92, k), rng.uniform(0.93, 1.0, k), np.ones(k)])
+    z = np.concatenate([rng.uniform(0.3, 1.0, k), np.ones(k), rng.uniform(0.6, 1.0, k)])
+    return np.column_stack([c[0] + r * r_out * np.cos(a), c[1] + r * r_out * np.sin(a), z * height])
+
+
+def test_rim_from_points_reads_a_noisy_rim_and_ignores_stray_points():
+    rng = np.random.default_rng(5)
+    c = np.array([0.6, 0.1, 0.03])
+    bowl = _bowl_seen_from_above(rng, c, 0.065, 0.05)
+    R, H = rim_from_points(bowl, c)
+    assert R == pytest.approx(0.065, abs=0.001) and H == pytest.approx(0.05, abs=0.001)
+    # a clump of a neighbour's points 9-10 cm out (one view's mask), and a thin tail of noise
+    # out to 4 cm beyond the rim: the vessel ends where its points thin out
+    a = rng.uniform(0, 0.3, 10)
+    clump = np.column_stack([c[0] + 0.095 * np.cos(a), c[1] + 0.095 * np.sin(a),
+                             rng.uniform(0.02, 0.04, 10)])  # fmt: skip
+    b = rng.uniform(0, 2 * math.pi, 15)
+    rt = rng.uniform(0.075, 0.105, 15)
+    tail = np.column_stack(
+        [c[0] + rt * np.cos(b), c[1] + rt * np.sin(b), rng.uniform(0.01, 0.03, 15)]
+    )
+    found = rim_from_points(np.vstack([bowl, clump, tail]), c)
+    assert found is not None and found[0] == pytest.approx(0.065, abs=0.002)
+    assert found[1] == pytest.approx(0.05, abs=0.001)
+    # depth noise (sd 3 mm) lifts the highest point by about a centimetre, not the rim's top
+    noisy = bowl + np.column_stack([np.zeros((len(bowl), 2)), rng.normal(0, 0.003, len(bowl))])
+    assert noisy[:, 2].max() > 0.058
+    R, H = rim_from_points(noisy, c)
+    assert R == pytest.approx(0.065, abs=0.001) and H == pytest.approx(0.05, abs=0.004)
+    assert rim_top_m(np.array([0.02, 0.03]), np.array([0.01, 0.02]), 0.065) == 0.03  # no band
 
 
 def test_finger_clearance_turns_round_grasps_away_from_neighbours():

@@ -1,11 +1,11 @@
 """Look again: a moving (wrist) camera can take more views of what it is unsure about.
 
-When an answer is ``not_found`` with some evidence (a candidate whose consensus is at least
-``LookAgainConfig.min_evidence`` of the presence threshold), ``ambiguous``, or found but seen in
-fewer than ``min_views`` views, the arm takes closer views around the candidate(s)
-(``distance_m`` from each, looking down at ``elevation_deg``, from the robot side and both
-flanks), the new views join the old ones in the base frame, and perception decides again. At
-most ``rounds`` rounds, each reported. One loop for the sim's wrist rig and ``robot --scan``:
+When an answer is ``not_found`` with some evidence (a candidate, or one the class competition
+dropped, whose consensus is at least ``LookAgainConfig.min_evidence`` of the presence
+threshold), ``ambiguous``, or found but seen in fewer than ``min_views`` views, the arm takes
+closer views around the candidate(s) (``distance_m`` from each, looking down at
+``elevation_deg``, from the robot side and both flanks), the new views join the old ones in
+the base frame, and perception decides again. At most ``rounds`` rounds, each reported. One loop for the sim's wrist rig and ``robot --scan``:
 the caller supplies the scan and the decision; viewpoint planning is pure numpy here.
 """
 
@@ -81,12 +81,16 @@ def scan_joints(viewpoints, q_start: np.ndarray, T_flange_cam: np.ndarray):
 def look_again_targets(status: str, detail: dict, threshold: float,
                        cfg: LookAgainConfig) -> list[np.ndarray]:  # fmt: skip
     """Candidate centres [m, base frame] worth another look, best first ([] = none), from an
-    answer's status and its LocateResult JSON (candidates, chosen_index, frame)."""
+    answer's status and its LocateResult JSON (candidates, contested, chosen_index, frame): a
+    not-found target's candidates include those another class word explained better (a close,
+    partial view of a mug may read as a cup of another class until seen from more sides)."""
     detail = detail if isinstance(detail, dict) else {}
     cands = sorted(detail.get("candidates", []), key=lambda c: -float(c.get("score", 0.0)))
     if status == "ambiguous":
         keep = cands[: cfg.max_candidates]
-    elif status == "not_found":
+    elif status == "not_found":  # the class competition's dropped candidates are evidence too
+        cands += detail.get("contested", [])
+        cands.sort(key=lambda c: -float(c.get("score", 0.0)))
         keep = [c for c in cands if float(c.get("score", 0.0)) >= cfg.min_evidence * threshold]
         keep = keep[: cfg.max_candidates]
     elif status == "found":

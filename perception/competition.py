@@ -84,7 +84,8 @@ def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
 
 def compete(prop: Proposal, maps, target: str, mask_threshold: float, margin: float,
             consensus_presence: bool) -> Proposal:  # fmt: skip
-    """prop without the instances another class explains better (keep_by_class); with
+    """prop without the instances another class explains better (keep_by_class), those kept
+    as its ``contested`` ones (a moving camera may look at them again); with
     consensus_presence (the instance_consensus rule) its presence is the best kept score."""
     if not prop.instances:
         return prop
@@ -92,4 +93,5 @@ def compete(prop: Proposal, maps, target: str, mask_threshold: float, margin: fl
     if len(kept) == len(prop.instances):
         return prop
     presence = (float(kept[0].score) if kept else 0.0) if consensus_presence else prop.presence
-    return prop._replace(instances=kept, presence=presence)
+    dropped = tuple(i for i in prop.instances if not any(i is k for k in kept))
+    return prop._replace(instances=kept, presence=presence, contested=prop.contested + dropped)

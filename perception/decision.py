@@ -114,10 +114,12 @@ def locate_result(
     labels: tuple[str, ...],
     mask_threshold: float,
     timings: dict,
+    contested: tuple[Instance, ...] = (),
 ) -> LocateResult:
     """The LocateResult of a decision: the chosen instance's per-view masks (probs (N, M, H, W)
     at ``mask_threshold``), centroids, extent and class (its phrase's label for a generic
-    head), with every candidate; geo: the capture's SceneGeometry."""
+    head), with every candidate and those the class competition dropped (``contested``); geo:
+    the capture's SceneGeometry."""
     N, (H, W) = geo.n_views, geo.hw
     masks = np.zeros((N, H, W), bool)
     pmaps = np.zeros((N, H, W), np.float32)
@@ -150,6 +152,7 @@ def locate_result(
         chosen_view=chosen_view,
         extent_m=None if chosen is None else chosen.extent_m,
         candidates=tuple(targets),
+        contested=tuple(contested),
         chosen_index=idx,
         references=tuple(refs),
         reference_index=decision.reference_index,

@@ -367,19 +367,20 @@ class Localizer:
         qualifier_index = 0
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
-        targets, presence, probs, model_probs, labels = self._propose_phrase(
+        prop = self._propose_phrase(
             state, parsed.target, qualifier_index, timings, threshold, margin
         )
+        targets, presence = prop.instances, prop.presence
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []
         if parsed.relation is not None:
             seen: dict[ObjectPhrase, list[Instance]] = {}
             for ref in parsed.relation.references:
                 if ref not in seen:
-                    r_inst, r_presence, *_ = self._propose_phrase(
+                    r = self._propose_phrase(
                         state, ref, 0, timings, threshold, margin, reference=True
                     )
-                    seen[ref] = r_inst if r_presence >= threshold else []
+                    seen[ref] = r.instances if r.presence >= threshold else []
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])
         t0 = time.perf_counter()
@@ -393,7 +394,7 @@ class Localizer:
         timings["total"] = time.perf_counter() - t_start
         refs = ref_lists[0] if ref_lists else []
         res = locate_result(
-            text, parsed, state.geometry, decision, targets, refs, presence, probs, labels,
-            self.config.instances.mask_threshold, timings,
+            text, parsed, state.geometry, decision, targets, refs, presence, prop.probs,
+            prop.labels, self.config.instances.mask_threshold, timings, prop.contested,
         )  # fmt: skip
-        return dataclasses.replace(res, proposal_probs=model_probs) if keep_proposals else res
+        return dataclasses.replace(res, proposal_probs=prop.model_probs) if keep_proposals else res

@@ -32,6 +32,7 @@ class Proposal(NamedTuple):
     probs: np.ndarray
     model_probs: np.ndarray
     labels: tuple[str, ...] = ()  # per instance, the phrase that found it (merged proposals)
+    contested: tuple[Instance, ...] = ()  # instances the class competition dropped
 
 
 def merge_proposals(props: list[Proposal], labels: list[str]) -> Proposal:

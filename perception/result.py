@@ -68,7 +68,9 @@ class LocateResult:
     (perception.language.parse.WordMeaning); parsed: the CommandParse (None when refused);
     refusal: for status not_understood, the NotUnderstood's code, message and words;
     chosen_class: the class of the chosen instance when the vocabulary names it (the command's
-    head, or for a generic head the class phrase that found it), else None.
+    head, or for a generic head the class phrase that found it), else None; contested: the
+    target's instances the class competition dropped (another class word explained them
+    better: perception.competition), which a moving camera may look at again.
     """
 
     text: str
@@ -96,6 +98,7 @@ class LocateResult:
     substitutions: tuple = ()
     refusal: dict | None = None
     chosen_class: str | None = None
+    contested: tuple[Instance, ...] = ()
 
     @property
     def found(self) -> bool:
@@ -124,6 +127,7 @@ class LocateResult:
             },
             "extent_m": vec(self.extent_m),
             "candidates": [c.to_json() for c in self.candidates],
+            "contested": [c.to_json() for c in self.contested],
             "chosen_index": self.chosen_index,
             "references": [c.to_json() for c in self.references],
             "reference_index": self.reference_index,

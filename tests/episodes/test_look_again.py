@@ -29,6 +29,9 @@ def test_which_answers_are_worth_another_look():
     once = _answer("found", [_cand(0.5, 0.9, views=(2,))], chosen=0)
     assert [t[0] for t in _targets(once, 0.6, cfg)] == [0.5]  # seen in one view only
     assert _targets(_answer("found", [_cand(0.5, 0.9)], chosen=0), 0.6, cfg) == []
+    contested = _answer("not_found", [])
+    contested.detail["contested"] = [_cand(0.6, 0.2), _cand(0.8, 0.5)]
+    assert [t[0] for t in _targets(contested, 0.6, cfg)] == [0.8]  # another class won it
     cam = _answer("not_found", [_cand(0.5, 0.5)], frame="cam:wrist0")
     assert _targets(cam, 0.6, cfg) == []  # not in the base frame: nowhere to look
 

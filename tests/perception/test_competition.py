@@ -90,6 +90,7 @@ def test_compete_reads_presence_from_the_instances_it_keeps():
     prop = Proposal([right, left], 0.95, probs, probs)
     out = compete(prop, maps, "box", 0.5, 0.0, consensus_presence=True)
     assert out.instances == [left] and out.presence == pytest.approx(0.7)
+    assert out.contested == (right,)  # kept aside: a moving camera may look at it again
     assert compete(prop, maps, "box", 0.5, 0.0, consensus_presence=False).presence == 0.95
     assert compete(prop, maps, "box", 0.5, 1.0, True) is prop  # nothing dropped: unchanged
 
@@ -107,7 +108,10 @@ def test_a_lookalike_of_an_absent_class_is_refused(default_capture):
 
     assert LocalizerConfig().class_competition  # on by default
     default = Localizer.from_config(LocalizerConfig())
-    assert default.locate(default_capture, "the pear").status == "not_found"  # the ball's
+    pear = default.locate(default_capture, "the pear")
+    assert pear.status == "not_found"  # the yellow ball's lookalike ...
+    assert not pear.candidates and pear.contested  # ... kept aside for another look
+    assert pear.to_json()["contested"][0]["center_m"] == list(pear.contested[0].center_m)
     loc = Localizer.from_config(LocalizerConfig(class_margin=0.0))
     assert loc.locate(default_capture, "the apple").status == "not_found"  # the ball's lookalike
     assert loc.locate(default_capture, "the ball").status == "found"

@@ -327,6 +327,7 @@ class Localizer:
             and self.decoder is None
             and not self.words.open
             and phrase.head in self.words.classes
+            and prop.instances  # nothing to drop: the class maps are not needed (yet)
         ):
             t0 = time.perf_counter()
             if state.class_maps is None:
@@ -367,9 +368,8 @@ class Localizer:
         qualifier_index = 0
         if self.config.decoder_qualifier and rank is not None:
             qualifier_index = QUALIFIER_INDEX.get(rank.criterion, 0)
-        prop = self._propose_phrase(
-            state, parsed.target, qualifier_index, timings, threshold, margin
-        )
+        prop = self._propose_phrase(state, parsed.target, qualifier_index, timings, threshold,
+                                    margin)  # fmt: skip
         targets, presence = prop.instances, prop.presence
         ref_lists: list[list[Instance]] = []
         ref_all: list[Instance] = []

@@ -68,10 +68,10 @@ class LocalizerConfig:
     its presence already passed); the target has no such fallback. The margin is the
     smallest on a 0.05 grid that keeps >= 99.5% of present targets on training-range scenes
     of the rig (benchmarks/fit_class_margin.py): 0.05 for fixed cameras (--shift none:
-    99.8%; at 0: 94.2%); class_margin_by_rig: the margin for a capture's rig
-    (``capture.meta["rig"]``), inf for none: the wrist camera has none, since its fitted
-    0.15 (--scan) measured 2 and 4 points worse on fresh seeds (a close view of a can reads
-    as a canister too; benchmarks/results/competition_2026-12-24/);
+    99.8%; at 0: 94.2%), and the wrist camera's too: what the competition drops there is kept
+    (LocateResult.contested) and looked at again (manipulation.look_again), and on development
+    seeds 0.05 beat the scan's fitted 0.15 and no competition; class_margin_by_rig: the margin
+    for a capture's rig (``capture.meta["rig"]``), inf for none;
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -94,7 +94,7 @@ class LocalizerConfig:
     decoder_qualifier: bool = False
     class_competition: bool = True
     class_margin: float = 0.05
-    class_margin_by_rig: tuple[tuple[str, float], ...] = (("wrist", math.inf),)
+    class_margin_by_rig: tuple[tuple[str, float], ...] = ()
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
     upright: bool = True

@@ -43,7 +43,10 @@ class InstanceConfig:
     a blob spanning two touching objects in one view, a mask bleeding onto a neighbour); a
     3D point is seen by a view when that view's pixel lies within this distance of it, 0
     disables [m]; split_queries: a decoder's query masks are cut into connected components
-    and depth pieces like a backbone's semantic mask (``split_queries``)."""
+    and depth pieces like a backbone's semantic mask (``split_queries``); below_support_m: with
+    a support plane, an instance whose top lies more than this below it is no object on the
+    support (a wrist camera sees the floor past the table's edge: a patch there 0.75 m down
+    was "the can on the left") [m]."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -58,14 +61,17 @@ class InstanceConfig:
     min_views: int = 2
     consistency_tol_m: float = 0.015
     split_queries: bool = True
+    below_support_m: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("score_threshold", "mask_threshold", "duplicate_iou", "duplicate_cover",
                      "min_relative_score"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
-        if self.depth_gap_m < 0 or self.consistency_tol_m < 0:
-            raise ValueError("InstanceConfig.depth_gap_m and consistency_tol_m must be >= 0")
+        if self.depth_gap_m < 0 or self.consistency_tol_m < 0 or self.below_support_m < 0:
+            raise ValueError(
+                "InstanceConfig.depth_gap_m, consistency_tol_m and below_support_m must be >= 0"
+            )
         if self.min_views < 1:
             raise ValueError("InstanceConfig.min_views must be >= 1")
         if self.merge_radius_m <= 0 or self.min_pixels < 1:
@@ -191,6 +197,8 @@ def build_instances(
         est = fused_centroid(cloud, plane)
         if est is None:
             continue
+        if plane is not None and np.percentile(plane.height(cloud), 98) < -config.below_support_m:
+            continue  # under the support: the floor past its edge, not an object on it
         members = {m.view for m in g}
         if K is not None and T_world_cam is not None:
             c, ext = est.center_m, est.extent_m

@@ -69,6 +69,20 @@ def test_neighbouring_objects_stay_apart():
     np.testing.assert_allclose(ys, [0.0, 0.075], atol=0.004)
 
 
+def test_a_patch_of_floor_past_the_table_edge_is_no_instance():
+    rng = np.random.default_rng(2)
+    half = np.array([0.025, 0.025, 0.025])
+    box = [_box_skin(rng, (0.6, 0.0), half, s, 200) for s in (-1, 1)]
+    floor = [_box_skin(rng, (1.6, 0.5), half, s, 200) - [0.0, 0.0, 0.80] for s in (-1, 1)]
+    probs, scores, points, valid = _views([[box[0], floor[0]], [box[1], floor[1]]])
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, InstanceConfig())
+    assert len(inst) == 1 and inst[0].center_m[2] == pytest.approx(0.025, abs=0.004)
+    # without a support plane both stay
+    assert len(build_instances(probs, scores, points, valid, None, InstanceConfig())) == 2
+    with pytest.raises(ValueError):
+        InstanceConfig(below_support_m=-0.01)
+
+
 def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
     from perception.proposals import split_components
 

@@ -5,8 +5,9 @@ dropped, whose consensus is at least ``LookAgainConfig.min_evidence`` of the pre
 threshold), ``ambiguous``, or found but seen in fewer than ``min_views`` views, the arm takes
 closer views around the candidate(s) (``distance_m`` from each, looking down at
 ``elevation_deg``, from the robot side and both flanks), the new views join the old ones in
-the base frame, and perception decides again. At most ``rounds`` rounds, each reported. One loop for the sim's wrist rig and ``robot --scan``:
-the caller supplies the scan and the decision; viewpoint planning is pure numpy here.
+the base frame, and perception decides again. At most ``rounds`` rounds, each reported. One
+loop for the sim's wrist rig and ``robot --scan``: the caller supplies the scan and the
+decision; viewpoint planning is pure numpy here.
 """
 
 from __future__ import annotations

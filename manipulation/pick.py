@@ -87,11 +87,18 @@ def plan_grasp(
     q_current_rad: np.ndarray,
     *,
     obstacles_xy_m: np.ndarray | None = None,
+    resting_points_m: np.ndarray | None = None,
     config: PickConfig = PickConfig(),
     **shape,
 ) -> GraspPlan:
     """``plan_candidate``, refused before anything moves when its open fingers would land on a
-    neighbour (clearance under BLOCKED_CLEARANCE_M at every yaw tried): GraspError "blocked"."""
+    neighbour (clearance under BLOCKED_CLEARANCE_M at every yaw tried), or something rests on
+    the target (resting_points_m (R, 3), see PickConfig.load_classes): GraspError "blocked"."""
+    hint = shape.get("class_hint")
+    n_rest = 0 if resting_points_m is None else len(resting_points_m)
+    if hint in config.load_classes and n_rest >= config.min_resting_points:
+        raise GraspError("blocked", f"something rests on the {hint} ({n_rest} points stand on "
+                         "its top): lifting it would spill it")  # fmt: skip
     plan = plan_candidate(centroid_m, q_current_rad, obstacles_xy_m=obstacles_xy_m,
                           config=config, **shape)  # fmt: skip
     palm = obstacles_xy_m  # a rim grasp's palm stands over the wall, not over the inside
@@ -255,6 +262,7 @@ def pick(
     principal_axis_xy: np.ndarray | None = None,
     class_hint: str | None = None,
     obstacles_xy_m: np.ndarray | None = None,
+    resting_points_m: np.ndarray | None = None,
     config: PickConfig = PickConfig(),
     place: PlaceHook | None = None,
 ) -> PickResult:
@@ -311,6 +319,7 @@ def pick(
             principal_axis_xy=principal_axis_xy,
             class_hint=class_hint,
             obstacles_xy_m=obstacles_xy_m,
+            resting_points_m=resting_points_m,
             config=config,
         )
         enter("check")

@@ -31,6 +31,12 @@ class PickConfig:
     rim_classes: class hints grasped by the rim; round_classes: class hints whose plan view is
         round (any grasp yaw works); min_finger_clearance_m: wanted plan-view gap between the
         open fingers and neighbouring objects (obstacles_xy_m) [m];
+    load_classes / min_resting_points: a target of these classes with at least this many
+        scene points resting on its top (PickTarget.resting_points_m) is refused as "blocked":
+        lifting it would spill what stands on it (the clutter axis stacks balls and cans on
+        boxes; on development scenes free boxes showed 0 such points, loaded ones 150-500);
+        plates are not checked: free plates in clutter showed up to 367 (a neighbour leaning
+        over the rim, a settled ball), more than a load would;
     retreat_on_failure: after a failed grasp open the fingers and go back up to the pre-grasp
         height (best effort); open_wide: a body grasp opens its fingers as wide as the stroke
         and the neighbours allow (keeping min_finger_clearance_m), not just the perceived
@@ -57,6 +63,8 @@ class PickConfig:
         "ball", "can", "bottle", "apple", "pear", "glass", "canister", "shaker",
     )  # fmt: skip
     min_finger_clearance_m: float = 0.008
+    load_classes: tuple[str, ...] = ("box",)
+    min_resting_points: int = 50
     retreat_on_failure: bool = True
     open_wide: bool = False
 

@@ -31,8 +31,10 @@ class PickTarget:
     height) or, for rim classes, the perceived extent [m]; principal_axis_xy (2,) unit;
     object_points_m (N, 3): the object's points, given for rim classes (pick finds the rim);
     obstacles_xy_m (M, 3): points of the neighbours with their heights [m]; load_points_m
-    (L, 3): points standing on or in the object (a place checks them); class_hint: the
-    vocabulary class (the one perception chose, else the command's head noun)."""
+    (L, 3): points standing on or in the object (a place checks them); resting_points_m
+    (R, 3): points over the middle of its top (pick refuses a box carrying something);
+    class_hint: the vocabulary class (the one perception chose, else the command's head
+    noun)."""
 
     centroid_m: np.ndarray
     centroid_view_m: np.ndarray | None = None
@@ -42,6 +44,7 @@ class PickTarget:
     object_points_m: np.ndarray | None = None
     obstacles_xy_m: np.ndarray | None = None
     load_points_m: np.ndarray | None = None
+    resting_points_m: np.ndarray | None = None
     class_hint: str | None = None
 
     @property
@@ -63,6 +66,7 @@ class PickTarget:
             "class_hint": self.class_hint,
             "obstacles_xy_m": self.obstacles_xy_m,
             "object_points_m": self.object_points_m,
+            "resting_points_m": self.resting_points_m,
         }
 
 
@@ -285,6 +289,22 @@ def load_points(all_m, c, ext, n_max: int = 300) -> np.ndarray | None:
     return P if len(P) else None
 
 
+RESTING_RISE_M = 0.02  # resting_points: this far above the object's perceived top [m] ...
+
+
+def resting_points(all_m, c, ext) -> np.ndarray | None:
+    """Points (R, 3) [m] over the middle of an object's top (c (3,), ext (3,)): within the
+    circle its footprint's shorter side spans (a neighbour touching a long box's side stands
+    outside it) and more than RESTING_RISE_M above its top, below 0.35 m (an arm above)."""
+    if len(all_m) == 0 or ext is None:
+        return None
+    r = 0.5 * float(min(ext[0], ext[1]))
+    top = float(c[2] + 0.5 * ext[2])
+    d = np.linalg.norm(all_m[:, :2] - c[:2], axis=1)
+    P = all_m[(d < r) & (all_m[:, 2] > top + RESTING_RISE_M) & (all_m[:, 2] < 0.35), :3]
+    return P if len(P) else None
+
+
 def apply_T(T: np.ndarray, p) -> np.ndarray:
     """Points p (..., 3) mapped by the rigid transform T (4, 4)."""
     p = np.asarray(p, float)
@@ -324,7 +344,7 @@ def target_from_points(
     pts = object_points(np.asarray(mask_points_m, float).reshape(-1, 3), c, ext)
     scene = np.asarray(scene_points_m, float).reshape(-1, 3)
     obstacles = obstacle_points(scene, pts, c, ext)
-    load = load_points(scene, c, ext)
+    load, resting = load_points(scene, c, ext), resting_points(scene, c, ext)
     gp, axis, gext, gxy = grasp_shape(pts, class_hint, ext)
     if gext is not None and gxy is not None:  # whatever rises above the footprint's middle
         gext = (gext[0], gext[1], column_top_m(scene, gxy, COLUMN_FRACTION * gext[1], gext[2]))
@@ -337,6 +357,7 @@ def target_from_points(
         object_points_m=gp,
         obstacles_xy_m=obstacles,
         load_points_m=load,
+        resting_points_m=resting,
         class_hint=class_hint,
     )
 

@@ -90,7 +90,8 @@ class Perceived(NamedTuple):
     stage [s]; detail: JSON-able extra (the Localizer's to_json, the oracle's reason);
     grasp_center_m (3,): where to grasp when it differs from centroid_m (body classes: the
     centre of the plan-view rectangle of the object's points, at the centroid's height);
-    load_points_m (L, 3): scene points standing on or in the object (for a place)."""
+    load_points_m (L, 3): scene points standing on or in the object (for a place);
+    resting_points_m (R, 3): scene points over the middle of its top (a loaded box is refused)."""
 
     status: str
     message: str
@@ -106,6 +107,7 @@ class Perceived(NamedTuple):
     obstacles_xy_m: np.ndarray | None = None
     grasp_center_m: np.ndarray | None = None
     load_points_m: np.ndarray | None = None
+    resting_points_m: np.ndarray | None = None
 
     def pick_target(self) -> PickTarget:
         """The found target as the planner takes it (the same record the robot route builds)."""
@@ -120,6 +122,7 @@ class Perceived(NamedTuple):
             object_points_m=self.points_m,
             obstacles_xy_m=self.obstacles_xy_m,
             load_points_m=self.load_points_m,
+            resting_points_m=self.resting_points_m,
             class_hint=self.class_hint,
         )
 
@@ -244,6 +247,7 @@ def perceived_from_target(status, message, target: PickTarget, masks, timings, d
         detail=detail,
         grasp_center_m=target.grasp_center_m,
         load_points_m=target.load_points_m,
+        resting_points_m=target.resting_points_m,
     )
 
 

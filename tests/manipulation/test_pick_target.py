@@ -74,6 +74,20 @@ def test_neighbours_and_load_are_split_from_the_scene():
     np.testing.assert_allclose(t.grasp_point_m, [0.7, 0.0, 0.03], atol=0.002)
 
 
+def test_what_rests_on_a_box_is_told_from_a_neighbour_beside_it():
+    c = np.array([0.6, 0.0, 0.035])
+    box = _box_points(c, np.array([0.13, 0.07, 0.07]), 0.0, n=600)
+    ball = _box_points(np.array([0.62, 0.0, 0.095]), np.array([0.05, 0.05, 0.05]), 0, n=200)
+    tall = _box_points(np.array([0.6, 0.065, 0.06]), np.array([0.05, 0.05, 0.12]), 0, n=200)
+    ext = (0.13, 0.07, 0.07)
+    loaded = target_from_points(c, box, np.vstack([box, ball]), extent_m=ext, class_hint="box")
+    assert loaded.resting_points_m is not None and len(loaded.resting_points_m) > 50
+    assert loaded.pick_kwargs()["resting_points_m"] is loaded.resting_points_m
+    # a tall neighbour touching the box's long side is no load (outside the inscribed circle)
+    free = target_from_points(c, box, np.vstack([box, tall]), extent_m=ext, class_hint="box")
+    assert free.resting_points_m is None and free.load_points_m is not None
+
+
 def test_pick_target_maps_a_camera_frame_result_to_the_base():
     """A result in a camera frame: centroid and points go through T_base_frame; its extent
     (along camera axes) is not used as a plan-view radius."""

@@ -186,6 +186,19 @@ def test_rim_from_points_reads_a_noisy_rim_and_ignores_stray_points():
     assert rim_top_m(np.array([0.02, 0.03]), np.array([0.01, 0.02]), 0.065) == 0.03  # no band
 
 
+def test_a_box_with_something_resting_on_it_is_refused_before_anything_moves():
+    c = np.array([0.6, 0.1, 0.03])
+    shape = dict(extent_m=(0.12, 0.068, 0.06), principal_axis_xy=np.array([1.0, 0.0]))
+    on_top = np.column_stack([np.full((60, 2), [0.6, 0.1]), np.full(60, 0.1)])
+    with pytest.raises(GraspError) as e:
+        plan_grasp(c, Q_HOME, class_hint="box", resting_points_m=on_top, **shape)
+    assert e.value.reason == "blocked" and "rests on the box" in str(e.value)
+    assert plan_grasp(c, Q_HOME, class_hint="box", resting_points_m=on_top[:10], **shape)
+    assert plan_grasp(
+        c, Q_HOME, class_hint="mug", resting_points_m=on_top, **shape
+    )  # no load class
+
+
 def test_finger_clearance_turns_round_grasps_away_from_neighbours():
     from manipulation.clearance import finger_clearance_m, outline_points_xy
     from manipulation.grasp import top_down_tcp

@@ -97,6 +97,10 @@ class PickConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise PickConfigError(f"PickConfig.{name} must be finite and > 0, got {value}")
+        if not (isinstance(self.min_resting_points, int) and self.min_resting_points >= 1):
+            raise PickConfigError(
+                f"PickConfig.min_resting_points must be an int >= 1: {self.min_resting_points}"
+            )
         if not (isinstance(self.slowdowns, int) and 0 <= self.slowdowns <= 4):
             raise PickConfigError(
                 f"PickConfig.slowdowns must be an int in [0, 4]: {self.slowdowns}"

@@ -194,9 +194,10 @@ def test_a_box_with_something_resting_on_it_is_refused_before_anything_moves():
         plan_grasp(c, Q_HOME, class_hint="box", resting_points_m=on_top, **shape)
     assert e.value.reason == "blocked" and "rests on the box" in str(e.value)
     assert plan_grasp(c, Q_HOME, class_hint="box", resting_points_m=on_top[:10], **shape)
-    assert plan_grasp(
-        c, Q_HOME, class_hint="mug", resting_points_m=on_top, **shape
-    )  # no load class
+    mug = plan_grasp(c, Q_HOME, class_hint="mug", resting_points_m=on_top, **shape)
+    assert mug  # not a load class: nothing is refused for it
+    with pytest.raises(ValueError):
+        PickConfig(min_resting_points=0)
 
 
 def test_finger_clearance_turns_round_grasps_away_from_neighbours():

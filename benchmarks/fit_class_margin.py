@@ -22,10 +22,10 @@ every trained class asked, present or not: a candidate of a class the capture do
 is a confusion too (the absent target the competition must refuse). Only classes whose
 presence passes the threshold count, since the others are refused before the competition.
 Also printed per query: the share of present classes whose true object survives, and of
-found absent classes left with no candidate. The shipped margins (LocalizerConfig
-class_margin, class_margin_by_rig) are the smallest on the 0.05 grid whose present classes
-keep their object >= 99.5% of the time: ``--shift none`` for fixed cameras, ``--scan`` for
-the wrist camera.
+found absent classes left with no candidate. The shipped margin (LocalizerConfig
+class_margin) is the smallest on the 0.05 grid whose present classes keep their object
+>= 99.5% of the time with ``--shift none``; the wrist camera uses it too (its ``--scan`` fit,
+0.15, measured worse on development episodes once dropped candidates were looked at again).
 
     MUJOCO_GL=egl python benchmarks/fit_class_margin.py --shift all --scenes 120
 """

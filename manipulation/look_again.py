@@ -86,12 +86,13 @@ def look_again_targets(status: str, detail: dict, threshold: float,
     not-found target's candidates include those another class word explained better (a close,
     partial view of a mug may read as a cup of another class until seen from more sides)."""
     detail = detail if isinstance(detail, dict) else {}
-    cands = sorted(detail.get("candidates", []), key=lambda c: -float(c.get("score", 0.0)))
+    cands = list(detail.get("candidates", []))
+    if status == "not_found":  # the class competition's dropped candidates are evidence too
+        cands += detail.get("contested", [])
+    cands.sort(key=lambda c: -float(c.get("score", 0.0)))
     if status == "ambiguous":
         keep = cands[: cfg.max_candidates]
-    elif status == "not_found":  # the class competition's dropped candidates are evidence too
-        cands += detail.get("contested", [])
-        cands.sort(key=lambda c: -float(c.get("score", 0.0)))
+    elif status == "not_found":
         keep = [c for c in cands if float(c.get("score", 0.0)) >= cfg.min_evidence * threshold]
         keep = keep[: cfg.max_candidates]
     elif status == "found":

@@ -32,7 +32,7 @@ from manipulation.ik import ik_nearest
 from manipulation.motion import Command, GripperMove, JointMove, LinearMove
 from manipulation.pick_config import PickConfig, PickConfigError
 from manipulation.place import PLACE_REASONS, PlaceError, PlaceHook, checked_place_commands
-from manipulation.rim_grasp import plan_rim_grasp, rim_from_points, rim_top_m, vessel_points
+from manipulation.rim_grasp import plan_rim_grasp, rim_from_points, vessel_rim
 from manipulation.safety import SafetyViolation, check_plan
 
 __all__ = [
@@ -166,7 +166,7 @@ def plan_candidate(
     if class_hint is not None and class_hint in config.rim_classes:
         if object_points_m is not None:
             found = rim_from_points(object_points_m, c, config.rim)
-            R, H = found if found is not None else _radius_height_from_points(object_points_m, c)
+            R, H = found if found is not None else vessel_rim(object_points_m, c)[2:]
         elif extent_m is not None:
             R, H = 0.5 * max(extent_m[0], extent_m[1]), float(extent_m[2])
         else:
@@ -243,14 +243,6 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
             if cl > best[0]:
                 best = (cl, cand)
     return best[1]
-
-
-def _radius_height_from_points(points_m: np.ndarray, c: np.ndarray) -> tuple[float, float]:
-    P = np.asarray(points_m, dtype=float)
-    P = P[vessel_points(P, c)]
-    r = np.hypot(P[:, 0] - c[0], P[:, 1] - c[1])
-    R = float(np.percentile(r, 99.0))
-    return R, rim_top_m(P[:, 2], r, R)
 
 
 def pick(

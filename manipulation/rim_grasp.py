@@ -98,6 +98,17 @@ def rim_top_m(z_m: np.ndarray, r_m: np.ndarray, outer_radius_m: float) -> float:
     return float(min(np.percentile(band, RIM_TOP_PERCENTILE), z.max()))
 
 
+def vessel_rim(points_m: np.ndarray, centroid_m: np.ndarray):
+    """(kept points (K, 3), their distances from the axis (K,) [m], outer radius [m], rim top
+    [m]) of a vessel's points (N, 3) around the vertical axis through centroid_m (3,):
+    ``vessel_points`` kept, the radius their 99th percentile, the top ``rim_top_m``."""
+    P = np.asarray(points_m, dtype=float)
+    P = P[vessel_points(P, centroid_m)]
+    r = np.hypot(P[:, 0] - centroid_m[0], P[:, 1] - centroid_m[1])
+    r_out = float(np.percentile(r, 99.0))
+    return P, r, r_out, rim_top_m(P[:, 2], r, r_out)
+
+
 def rim_from_points(
     points_m: np.ndarray, centroid_m: np.ndarray, config: RimGraspConfig = RimGraspConfig()
 ) -> tuple[float, float] | None:
@@ -106,10 +117,7 @@ def rim_from_points(
     P = np.asarray(points_m, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 8 or not np.all(np.isfinite(P)):
         raise GraspError("bad_input", f"points_m must be finite (N>=8, 3), got {P.shape}")
-    P = P[vessel_points(P, centroid_m)]
-    r = np.hypot(P[:, 0] - centroid_m[0], P[:, 1] - centroid_m[1])
-    r_out = float(np.percentile(r, 99.0))
-    top = rim_top_m(P[:, 2], r, r_out)
+    P, r, r_out, top = vessel_rim(P, centroid_m)
     band = r[P[:, 2] >= top - config.ring_band_m]
     if r_out <= 0.0 or len(band) < 4:
         return None

@@ -43,7 +43,11 @@ class SimBackboneConfig:
     film_hidden: hidden width of the text MLP that produces the FiLM parameters.
     aux_classes / aux_colors: with > 0, a dense 1x1 head on the stride-2 image features predicts
     every pixel's class and colour (+1 background each): a training-only auxiliary signal that
-    supervises all objects of a view at once instead of the one a phrase names."""
+    supervises all objects of a view at once instead of the one a phrase names.
+    context_width: with > 0, a stride-16 stage of that many channels whose output, projected
+    back and upsampled, is added to the stride-8 features (a wider view of each object at a
+    small cost: it runs on a quarter of the stride-8 cells); its projection starts at zero, so
+    a backbone grown by it (``grow_context``) computes what it did before."""
 
     widths: tuple[int, int, int, int] = (16, 32, 64, 128)
     d_model: int = 256
@@ -52,12 +56,13 @@ class SimBackboneConfig:
     film_hidden: int = 128
     aux_classes: int = 0
     aux_colors: int = 0
+    context_width: int = 0
 
     def __post_init__(self) -> None:
         if len(self.widths) != 4 or any(int(w) < 4 for w in self.widths):
             raise ValueError(f"widths must be 4 channel counts >= 4, got {self.widths}")
-        if self.aux_classes < 0 or self.aux_colors < 0:
-            raise ValueError("aux_classes and aux_colors must be >= 0")
+        if self.aux_classes < 0 or self.aux_colors < 0 or self.context_width < 0:
+            raise ValueError("aux_classes, aux_colors and context_width must be >= 0")
         for f in ("d_model", "d_pix", "text_dim", "film_hidden"):
             if getattr(self, f) < 1:
                 raise ValueError(f"{f} must be >= 1, got {getattr(self, f)}")
@@ -89,6 +94,13 @@ class SimBackboneNet(nn.Module):
         self.enc2 = nn.Sequential(_cba(w1, w2, 2), _cba(w2, w2))
         self.enc4 = nn.Sequential(_cba(w2, w4, 2), _cba(w4, w4))
         self.enc8 = nn.Sequential(_cba(w4, w8, 2), _cba(w8, w8))
+        self.enc16 = self.ctx16 = None
+        if cfg.context_width:
+            cw = cfg.context_width
+            self.enc16 = nn.Sequential(_cba(w8, cw, 2), _cba(cw, cw))
+            self.ctx16 = nn.Conv2d(cw, w8, 1)
+            nn.init.zeros_(self.ctx16.weight)  # starts as no context: a grown net is unchanged
+            nn.init.zeros_(self.ctx16.bias)
         self.dec4 = _cba(w8 + w4, w4)
         self.dec2 = _cba(w4 + w2 + w1, w2)  # stride-1 detail enters pooled to stride 2
         # Text path.
@@ -125,6 +137,9 @@ class SimBackboneNet(nn.Module):
         f2 = self.enc2(f1)
         f4 = self.enc4(f2)
         f8 = self.enc8(f4)
+        if self.enc16 is not None:
+            ctx = self.ctx16(self.enc16(f8))
+            f8 = f8 + F.interpolate(ctx, size=f8.shape[-2:], mode="bilinear", align_corners=False)
         d4 = self.dec4(torch.cat([F.interpolate(f8, scale_factor=2.0), f4], 1))
         up = F.interpolate(d4, scale_factor=2.0, mode="bilinear", align_corners=False)
         d2 = self.dec2(torch.cat([up, f2, F.avg_pool2d(f1, 2)], 1))
@@ -295,6 +310,23 @@ def save_checkpoint(net: SimBackboneNet, path: str | Path, vocabulary: dict | No
         blob["vocabulary"] = vocabulary
     torch.save(blob, path)
     return path
+
+
+@torch.no_grad()
+def grow_context(net: SimBackboneNet, width: int) -> SimBackboneNet:
+    """A copy of ``net`` with a stride-16 context stage of ``width`` channels
+    (``SimBackboneConfig.context_width``), every trained weight kept: since the stage's
+    projection starts at zero, it computes what ``net`` does until trained further."""
+    if net.cfg.context_width:
+        raise ValueError(f"the backbone already has a context stage ({net.cfg.context_width})")
+    if width < 1:
+        raise ValueError(f"context width must be >= 1, got {width}")
+    grown = SimBackboneNet(replace(net.cfg, context_width=int(width)))
+    missing, unexpected = grown.load_state_dict(net.state_dict(), strict=False)
+    if unexpected or any(not k.startswith(("enc16.", "ctx16.")) for k in missing):
+        raise ValueError(f"cannot grow: missing {missing}, unexpected {unexpected}")
+    grown.train(net.training)
+    return grown.to(next(net.parameters()).device, memory_format=torch.channels_last)
 
 
 @torch.no_grad()

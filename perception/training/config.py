@@ -11,7 +11,9 @@ backbone), and the stages:
   max_scenes of each), val_data (folders reported beside val_data), zoom_max / p_zoom (views
   seen up to that many times closer), sensor (colour-sensor jitter), batch_size,
   phrases_per_image, aux_weight, crop, val_every, calibrate_data (more training folders for the
-  presence calibration), train; without it the backbone is pretrain's;
+  presence calibration), init (a backbone checkpoint to start from instead of pretrain/'s),
+  context_width (grow a stride-16 context stage first), train; without it the backbone is
+  pretrain's;
 - cache: max_scenes (train scenes whose frozen-backbone features are cached), val_scenes;
 - decoder: config (registry name), overrides, n_views, batch_size, frame_aug (probability of
   expressing positions in the first view's camera frame, as pose-free geometry does),
@@ -83,11 +85,18 @@ class FinetuneStage:
     # training folders whose scenes join data/train's in the presence calibration (shifted
     # worlds: the threshold is then fitted on the worlds the backbone was trained for)
     calibrate_data: tuple[Path, ...] = ()
+    # > 0: the backbone grown by a stride-16 context stage of this width before training
+    # (perception.backbones.sim_backbone.grow_context), unless it has one
+    context_width: int = 0
+    # the backbone checkpoint to start from (e.g. the shipped one); default: pretrain/'s
+    init: Path | None = None
     train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=3e-4, weight_decay=1e-4))
 
     def __post_init__(self) -> None:
         if not self.data:
             raise ValueError("finetune.data: at least one datagen folder")
+        if self.context_width < 0:
+            raise ValueError(f"finetune.context_width must be >= 0, got {self.context_width}")
         if self.zoom_max < 1.0 or not 0.0 <= self.p_zoom <= 1.0:
             raise ValueError("finetune: zoom_max >= 1 and p_zoom in [0, 1]")
 
@@ -213,6 +222,8 @@ def load_config(path: str | Path, **overrides) -> RecipeConfig:
         )
         for k in ("data", "val_data", "calibrate_data"):
             ft[k] = tuple(Path(p) for p in ft.get(k) or ())
+        if ft.get("init"):
+            ft["init"] = Path(ft["init"])
         fine = FinetuneStage(train=ft_train, **ft)
     dec = dict(raw.get("decoder") or {})
     dec_train = _train_cfg(dec.pop("train", {}), seed + 1, threads)

@@ -119,7 +119,7 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
 
     import torch
 
-    from perception.backbones.sim_backbone import save_checkpoint, widen_aux_classes
+    from perception.backbones.sim_backbone import grow_context, save_checkpoint, widen_aux_classes
     from perception.training.cache import load_backbone_net
     from perception.training.loop import train
     from perception.training.pretrain import PretrainTask, ViewStore, evaluate_backbone
@@ -131,9 +131,14 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
     vocab = recipe_vocabulary(cfg)
     text = run_text(cfg)
     torch.manual_seed(st.train.seed)
-    net = load_backbone_net((cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE, train_mode=True)
+    init = st.init or (cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE
+    if not Path(init).is_file():
+        raise FileNotFoundError(f"finetune: no backbone checkpoint {init} to start from")
+    net = load_backbone_net(init, train_mode=True)
     if net.aux_head is not None and net.cfg.aux_classes < len(vocab.classes):
         widen_aux_classes(net, len(vocab.classes))  # classes: all: the novel ones appended
+    if st.context_width and not net.cfg.context_width:
+        net = grow_context(net, st.context_width)
     store = ViewStore.load_many(st.data, st.max_scenes)
     vals = {"val": ViewStore.load(cfg.val_data, 100)}
     vals.update({f"val_{Path(p).name}": ViewStore.load(p, 100) for p in st.val_data})

@@ -21,6 +21,7 @@ from perception.backbones.sim_backbone import (
     SimBackboneConfig,
     SimBackboneNet,
     count_parameters,
+    grow_context,
     save_checkpoint,
 )
 from perception.backbones.text import MiniLMTextEncoder
@@ -138,6 +139,41 @@ def test_sim_backbone_checkpoint_round_trip(tmp_path, sim_backbone, text_encoder
     torch.testing.assert_close(loaded(rgb, "mug").memory, sim_backbone(rgb, "mug").memory)
     other = SimBackbone(text_encoder=text_encoder, seed=1)
     assert (other(rgb, "mug").memory - sim_backbone(rgb, "mug").memory).abs().max() > 1e-3
+
+
+def test_a_backbone_grown_by_a_context_stage_computes_what_it_did(tmp_path, text_encoder):
+    torch.manual_seed(0)
+    net = SimBackboneNet(SimBackboneConfig(aux_classes=4, aux_colors=3)).train()
+    for _ in range(2):  # batch-norm statistics away from their initial values
+        net(torch.rand(4, 3, 40, 48), torch.randn(1, 384))
+    net.eval()
+    grown = grow_context(net, 24).eval()
+    assert grown.cfg.context_width == 24 and net.enc16 is None
+    assert count_parameters(grown) > count_parameters(net)
+    images, text = torch.rand(2, 3, 40, 48), torch.randn(1, 384)  # stride 8: 5 x 6 cells
+    a, b = net(images, text), grown(images, text)
+    torch.testing.assert_close(b.mask_logits, a.mask_logits)
+    torch.testing.assert_close(b.memory, a.memory)
+    # it trains: the zero projection gets a gradient, then the stage behind it does
+    grown.train()
+    opt = torch.optim.SGD(grown.parameters(), lr=0.1)
+    for _ in range(2):
+        opt.zero_grad()
+        grown(images, text).mask_logits.pow(2).mean().backward()
+        opt.step()
+    assert grown.ctx16.weight.abs().sum() > 0 and grown.enc16[0][0].weight.grad.abs().sum() > 0
+    # and it round-trips through a checkpoint with its new stage
+    grown.eval()
+    loaded = SimBackbone(checkpoint=save_checkpoint(grown, tmp_path / "g.pt"),
+                         text_encoder=text_encoder)  # fmt: skip
+    assert loaded.net.cfg.context_width == 24
+    torch.testing.assert_close(
+        loaded.net(images, text).mask_logits, grown(images, text).mask_logits
+    )
+    with pytest.raises(ValueError, match="already has"):
+        grow_context(grown, 24)
+    with pytest.raises(ValueError, match="context_width"):
+        SimBackboneConfig(context_width=-1)
 
 
 def test_sim_backbone_rejects_bad_images(sim_backbone) -> None:

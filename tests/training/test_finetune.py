@@ -91,7 +91,8 @@ def test_several_datasets_load_as_one_store(synth_data, synth_data_8views):
         ViewStore.load_many([synth_data, synth_data_8views])
 
 
-def test_finetune_stage_trains_the_pretrained_backbone_further(synth_data, tmp_path):
+@pytest.mark.parametrize("context", [0, 12])
+def test_finetune_stage_trains_the_pretrained_backbone_further(synth_data, tmp_path, context):
     out = tmp_path / "run"
     torch.manual_seed(0)
     cfg_net = SimBackboneConfig(
@@ -111,7 +112,8 @@ def test_finetune_stage_trains_the_pretrained_backbone_further(synth_data, tmp_p
         f"name: t\nout: {out}\ntrain_data: {synth_data}\nval_data: {synth_data}\n"
         f"finetune:\n  data: [{synth_data}, {synth_data}]\n  val_data: [{synth_data}]\n"
         "  zoom_max: 2.0\n  sensor: true\n  batch_size: 2\n  phrases_per_image: 2\n"
-        "  val_every: 2\n  train: {steps: 3, warmup_steps: 1, ckpt_every: 3, log_every: 1}\n"
+        f"  val_every: 2\n  context_width: {context}\n"
+        "  train: {steps: 3, warmup_steps: 1, ckpt_every: 3, log_every: 1}\n"
     )
     cfg = load_config(recipe)
     assert backbone_dir(cfg) == out / "finetune"
@@ -121,6 +123,10 @@ def test_finetune_stage_trains_the_pretrained_backbone_further(synth_data, tmp_p
     before = torch.load(out / "pretrain" / "sim_backbone.pt", weights_only=True)["state_dict"]
     after = torch.load(path, weights_only=True)["state_dict"]
     assert any(not torch.equal(before[k], after[k]) for k in before)
+    # grown by a stride-16 context stage when asked: its weights are saved with it
+    saved = torch.load(path, weights_only=True)
+    assert saved["config"]["context_width"] == context
+    assert any(k.startswith("enc16.") for k in after) == bool(context)
     m = json.loads((out / "finetune" / "metrics.json").read_text())
     name = Path(synth_data).name
     assert m["train_scenes"] == 14 and 0.0 <= m[f"{name}_miou"] <= 1.0 and "miou" in m
@@ -142,6 +148,8 @@ def test_the_finetune_recipes_start_from_the_sim_run_and_bad_recipes_get_one_lin
         FinetuneStage(data=(Path("a"),), zoom_max=0.5)
     with pytest.raises(ValueError, match="data"):
         FinetuneStage()
+    with pytest.raises(ValueError, match="context_width"):
+        FinetuneStage(data=(Path("a"),), context_width=-1)
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nout: o\ntrain_data: a\nval_data: b\nfinetune: {data: [a], zoom: 2}\n")
     args = argparse.Namespace(

@@ -109,18 +109,26 @@ def run(args) -> int:
         if s not in stages:
             continue
         print(f"== stage {s}", flush=True)
-        if s == "text":
-            run_text(cfg)
-        elif s == "pretrain":
-            run_pretrain(cfg, args.resume, progress)
-        elif s == "finetune":
-            run_finetune(cfg, args.resume, progress)
-        elif s == "cache":
-            run_cache(cfg, progress)
-        elif s == "decoder":
-            run_decoder(cfg, args.resume, progress)
-        elif s == "calibrate":
-            run_calibrate(cfg)
-        else:
-            run_ship(cfg)
+        try:
+            _run_stage(s, cfg, args.resume, progress)
+        except FileNotFoundError as e:  # an earlier stage or run not there: one line
+            print(f"error: {e}")
+            return 2
     return 0
+
+
+def _run_stage(s: str, cfg, resume: bool, progress: bool) -> None:
+    if s == "text":
+        run_text(cfg)
+    elif s == "pretrain":
+        run_pretrain(cfg, resume, progress)
+    elif s == "finetune":
+        run_finetune(cfg, resume, progress)
+    elif s == "cache":
+        run_cache(cfg, progress)
+    elif s == "decoder":
+        run_decoder(cfg, resume, progress)
+    elif s == "calibrate":
+        run_calibrate(cfg)
+    else:
+        run_ship(cfg)

@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ship-all \
-	ablations eval
+	finetune-context ship-context ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -96,6 +96,17 @@ ship-all:
 	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_all/finetune \
 	  perception/checkpoints --pair-decoder
 	cp runs/finetune_all/finetune/metrics.json perception/checkpoints/finetune_metrics.json
+
+# The default backbone grown by a stride-16 context stage and trained on finetune_all's mix
+# (after `make finetune-all`; perception/training/README.md), then shipped in float16.
+finetune-context: $(STAMP)
+	$(BIN)/triangulang train --resume --no-progress --config \
+	  perception/training/configs/finetune_context.yaml --stage finetune --stage calibrate
+
+ship-context:
+	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_context/finetune \
+	  perception/checkpoints --float16
+	cp runs/finetune_context/finetune/metrics.json perception/checkpoints/finetune_metrics.json
 
 # Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
 # `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).

@@ -16,6 +16,10 @@ there before: that one is kept for the decoder (``gasa_backbone.pt``, float16), 
 
     python benchmarks/stage_backbone.py runs/finetune_all/finetune perception/checkpoints \\
         --pair-decoder
+
+``--float16`` stores the weights in half precision (the context-stage backbone, 1.4 M
+parameters, so that every shipped checkpoint stays within 20 MB); the backbone runs them in
+float32.
 """
 
 from __future__ import annotations
@@ -73,6 +77,12 @@ def main() -> int:
         help=f"OUT's {DECODER_FILE} keeps the backbone it was trained on: OUT's old "
         f"{BACKBONE_FILE} becomes {DECODER_BACKBONE_FILE} (float16) and the decoder names it",
     )
+    ap.add_argument(
+        "--float16",
+        action="store_true",
+        help="store the weights in float16 (they run in float32; half the bytes of the 20 MB "
+        "checkpoint budget)",
+    )
     args = ap.parse_args()
     src = Path(args.run_dir)
     if not (src / BACKBONE_FILE).is_file():
@@ -84,14 +94,19 @@ def main() -> int:
     else:
         blob = with_presence(blob, _backbone_presence(src / "metrics.json"))
     shipped = load_vocabulary().trained_words()
+    default_vocabulary = torch.load(DEFAULT_BACKBONE_CKPT, map_location="cpu",
+                                    weights_only=True).get("vocabulary")  # fmt: skip
     blob.setdefault("vocabulary", shipped)  # files written before checkpoints stored it
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.pair_decoder:
         pair_decoder(out)
-    torch.save(blob, out / BACKBONE_FILE)
-    if blob["vocabulary"] == shipped:
-        shutil.copy2(DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE), out / TEXT_TABLE)
+    torch.save(in_float16(blob) if args.float16 else blob, out / BACKBONE_FILE)
+    table = DEFAULT_BACKBONE_CKPT.with_name(TEXT_TABLE)
+    if blob["vocabulary"] in (shipped, default_vocabulary):
+        # the shipped table holds these phrases (a re-encoding differs in the last bits)
+        if table.resolve() != (out / TEXT_TABLE).resolve():
+            shutil.copy2(table, out / TEXT_TABLE)
     else:
         phrases = canonical_phrases(blob["vocabulary"])
         write_feature_table(MiniLMTextEncoder(), phrases, out / TEXT_TABLE)

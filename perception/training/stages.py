@@ -128,12 +128,12 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
     if st is None:
         return None
     out = cfg.out / "finetune"
+    init = st.init or (cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE
+    if not Path(init).is_file():  # before the text table: that may take minutes to build
+        raise FileNotFoundError(f"finetune: no backbone checkpoint {init} to start from")
     vocab = recipe_vocabulary(cfg)
     text = run_text(cfg)
     torch.manual_seed(st.train.seed)
-    init = st.init or (cfg.base or cfg.out) / "pretrain" / BACKBONE_FILE
-    if not Path(init).is_file():
-        raise FileNotFoundError(f"finetune: no backbone checkpoint {init} to start from")
     net = load_backbone_net(init, train_mode=True)
     if net.aux_head is not None and net.cfg.aux_classes < len(vocab.classes):
         widen_aux_classes(net, len(vocab.classes))  # classes: all: the novel ones appended

@@ -158,3 +158,15 @@ def test_the_finetune_recipes_start_from_the_sim_run_and_bad_recipes_get_one_lin
     assert train_cli.run(args) == 2
     out = capsys.readouterr().out.strip()
     assert out.startswith("error:") and "zoom" in out and len(out.splitlines()) == 1
+    # a start checkpoint that is not there: one line when the stage runs, nothing trained
+    gone = tmp_path / "gone.yaml"
+    gone.write_text(f"name: x\nout: {tmp_path / 'o'}\ntrain_data: a\nval_data: b\n"
+                    "finetune: {data: [a], init: no/such.pt}\n")  # fmt: skip
+    args = argparse.Namespace(config=str(gone), out=None, base=None, decoder_set=[],
+                              decoder_train_set=[], stage=["finetune"], resume=False,
+                              no_progress=True, backbone=None, backbone_weights=None,
+                              decoder_quality=None)  # fmt: skip
+    assert train_cli.run(args) == 2
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1] == "error: finetune: no backbone checkpoint no/such.pt to start from"
+    assert not (tmp_path / "o" / "finetune").exists()

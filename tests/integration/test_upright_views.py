@@ -64,9 +64,10 @@ def test_views_on_their_side_find_the_same_object(capture, phrase):
     assert a.status == b.status == "found"
     assert np.linalg.norm(np.asarray(a.centroid_m) - np.asarray(b.centroid_m)) < 0.002
     assert loc.set_capture(rolled).turns == tuple((4 - k) % 4 for k in turns)
+    assert sum(bool(m.any()) for m in a.masks) >= 2
     for m, r, k in zip(a.masks, b.masks, turns, strict=True):  # masks in each view's pixels
-        want = np.rot90(m, k)
-        assert (want & r).sum() >= 0.9 * max(1, (want | r).sum())
+        want = np.rot90(m, k)  # (a view that sees nothing of it upright sees nothing turned)
+        assert (want & r).sum() >= 0.9 * (want | r).sum()
 
 
 def _crop_rows(v: View, r0: int, r1: int) -> View:

@@ -145,10 +145,10 @@ def test_the_margin_follows_the_captures_rig(default_capture):
     wrist = dataclasses.replace(default_capture, meta={**default_capture.meta, "rig": "wrist"})
     loc = Localizer.from_config(LocalizerConfig())
     assert loc.class_margin_for(default_capture) == loc.class_margin_for(wrist) == 0.05
-    assert loc.locate(wrist, "the pear").status == "not_found"  # the ball's lookalike
+    assert loc.locate(wrist, "the canister").status == "not_found"  # the bottle's lookalike
     off = Localizer.from_config(LocalizerConfig(class_margin_by_rig=(("wrist", float("inf")),)))
     assert off.class_margin_for(wrist) == float("inf")  # no competition on that rig
-    assert off.locate(wrist, "the pear").status == "found"  # the lookalike, unchecked
+    assert off.locate(wrist, "the canister").status == "found"  # the lookalike, unchecked
     # a margin that keeps everything on fixed cameras, none on the wrist: the apple (the
     # ball's lookalike) found on one, refused on the other
     cfg = LocalizerConfig(class_margin=1.0, class_margin_by_rig=(("wrist", 0.0),))

@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ship-all \
-	finetune-context ship-context ablations eval
+	finetune-context ship-context finetune-lookalike ship-lookalike size-prior ablations eval
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -107,6 +107,23 @@ ship-context:
 	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_context/finetune \
 	  perception/checkpoints --float16
 	cp runs/finetune_context/finetune/metrics.json perception/checkpoints/finetune_metrics.json
+
+# The context backbone trained further with lookalike absent phrases (after `make
+# finetune-context`; perception/training/lookalikes.py), then shipped in float16.
+finetune-lookalike: $(STAMP)
+	$(BIN)/triangulang train --resume --no-progress --config \
+	  perception/training/configs/finetune_lookalike.yaml --stage finetune --stage calibrate
+
+ship-lookalike:
+	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_lookalike/finetune \
+	  perception/checkpoints --float16
+	cp runs/finetune_lookalike/finetune/metrics.json perception/checkpoints/finetune_metrics.json
+
+# The class competition's size prior (perception/size_prior.py), fitted through the shipped
+# backbone on training-range scenes (seeds 72,100+) and written into its checkpoint; rerun
+# after shipping a backbone (the staging writes a checkpoint without one). ~15 min.
+size-prior: $(STAMP)
+	$(BIN)/python benchmarks/fit_size_prior.py --worlds all none --scenes 160 80 --write
 
 # Decoder ablations at an equal 1,000-step budget on the sim run's backbone and cache (after
 # `make train`): NAME (default decoder seed 1) and NAME_s2 / NAME_s3 (training seeds 2, 3).

@@ -18,6 +18,7 @@ import numpy as np
 
 from perception.proposals import Proposal
 from perception.result import Instance
+from perception.size_prior import SizePrior
 from perception.upright import Layout, turn_back_maps
 
 
@@ -51,16 +52,20 @@ def keep_by_class(
     target: str,
     mask_threshold: float,
     margin: float = 0.0,
+    size_prior: SizePrior | None = None,
 ) -> list[Instance]:
-    """The instances (order kept) whose target-class margin is at least -margin."""
+    """The instances (order kept) whose target-class margin is at least -margin; with
+    size_prior, the class scores first adjusted by each instance's measured extent."""
     if target not in class_maps:
         raise ValueError(f"no class map for {target!r}: {sorted(class_maps)}")
-    return [
-        i
-        for i in instances
-        if class_margin(instance_class_scores(i, probs, class_maps, mask_threshold), target)
-        >= -margin
-    ]
+    kept = []
+    for i in instances:
+        scores = instance_class_scores(i, probs, class_maps, mask_threshold)
+        if size_prior is not None:
+            scores = size_prior.adjust(scores, i.extent_m)
+        if class_margin(scores, target) >= -margin:
+            kept.append(i)
+    return kept
 
 
 def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
@@ -83,13 +88,14 @@ def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
 
 
 def compete(prop: Proposal, maps, target: str, mask_threshold: float, margin: float,
-            consensus_presence: bool) -> Proposal:  # fmt: skip
+            consensus_presence: bool, size_prior: SizePrior | None = None) -> Proposal:  # fmt: skip
     """prop without the instances another class explains better (keep_by_class), those kept
     as its ``contested`` ones (a moving camera may look at them again); with
     consensus_presence (the instance_consensus rule) its presence is the best kept score."""
     if not prop.instances:
         return prop
-    kept = keep_by_class(prop.instances, prop.probs, maps, target, mask_threshold, margin)
+    kept = keep_by_class(prop.instances, prop.probs, maps, target, mask_threshold, margin,
+                         size_prior)  # fmt: skip
     if len(kept) == len(prop.instances):
         return prop
     presence = (float(kept[0].score) if kept else 0.0) if consensus_presence else prop.presence

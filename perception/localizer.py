@@ -30,6 +30,7 @@ from perception.phrase_proposal import propose_phrase
 from perception.presence import INSTANCE_CONSENSUS, PresenceCalibration
 from perception.proposals import Proposal, merge_proposals, present_proposals
 from perception.result import Instance, LocateResult, refused_result
+from perception.size_prior import SizePrior
 from perception.spatial.selection import SpatialConvention
 from perception.spatial.vocabulary import QUALIFIER_INDEX
 from perception.weights import WeightsError, backbone_kwargs, geometry_kwargs
@@ -71,7 +72,9 @@ class LocalizerConfig:
     99.8%; at 0: 94.2%), and the wrist camera's too: what the competition drops there is kept
     (LocateResult.contested) and looked at again (manipulation.look_again), and on development
     seeds 0.05 beat the scan's fitted 0.15 and no competition; class_margin_by_rig: the margin
-    for a capture's rig (``capture.meta["rig"]``), inf for none;
+    for a capture's rig (``capture.meta["rig"]``), inf for none; size_prior: the competition
+    adds the backbone's ``size_prior`` (perception/size_prior.py; when its checkpoint has one)
+    by each candidate's measured extent;
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -95,6 +98,7 @@ class LocalizerConfig:
     class_competition: bool = True
     class_margin: float = 0.05
     class_margin_by_rig: tuple[tuple[str, float], ...] = ()
+    size_prior: bool = True
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
     upright: bool = True
@@ -241,6 +245,10 @@ class Localizer:
         cal = self.calibration
         return 0.5 if cal is None else cal.threshold_for(capture.meta.get("rig"))
 
+    def competition_size_prior(self) -> SizePrior | None:
+        """The backbone's size prior where the config uses it (``LocalizerConfig.size_prior``)."""
+        return getattr(self.backbone, "size_prior", None) if self.config.size_prior else None
+
     def class_margin_for(self, capture: Capture) -> float:
         """The class competition's margin for this capture's rig (``capture.meta["rig"]``)."""
         return dict(self.config.class_margin_by_rig).get(
@@ -337,7 +345,8 @@ class Localizer:
                 )  # fmt: skip
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
             kept = compete(prop, state.class_maps, phrase.head,
-                           self.config.instances.mask_threshold, margin, consensus)  # fmt: skip
+                           self.config.instances.mask_threshold, margin, consensus,
+                           self.competition_size_prior())  # fmt: skip
             prop = prop if reference and not kept.instances else kept
             timings["competition"] = timings.get("competition", 0.0) + time.perf_counter() - t0
         return prop

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from perception.presence import PresenceCalibration
+from perception.size_prior import SizePrior
 
 if TYPE_CHECKING:
     import torch
@@ -136,6 +137,9 @@ class SemanticBackbone(ABC):
     # How "present" is read from this backbone alone, calibrated on training scenes and
     # shipped in its checkpoint (None: uncalibrated, the presence head's max over views).
     presence: PresenceCalibration | None = None
+    # Per class, the sizes of the instances the Localizer finds, fitted on training scenes
+    # and shipped in the checkpoint: the class competition's geometric evidence (None: none).
+    size_prior: SizePrior | None = None
     # ImageFeatures tensors that depend on the image size alone (position encodings): a
     # feature cache (perception/training/backbone_cache.py) stores them once, not per scene
     shared_feature_keys: tuple[str, ...] = ()

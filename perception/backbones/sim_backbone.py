@@ -31,6 +31,7 @@ from perception.backbones.base import (
 )
 from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
 from perception.presence import PresenceCalibration
+from perception.size_prior import SizePrior
 
 TEXT_TABLE = "text_features.pt"  # the canonical phrases' MiniLM features, beside the checkpoint
 FILM_INPUT = "film_input"  # image-feature key of SimBackboneNet.film_input, cached per capture
@@ -251,6 +252,8 @@ class SimBackbone(SemanticBackbone):
             # backbone alone, per capture rig too (perception.presence)
             self.presence = PresenceCalibration.from_checkpoint(blob)
             self.vocabulary = blob.get("vocabulary")  # the words it was trained on, by kind
+            if "size_prior" in blob:  # benchmarks/fit_size_prior.py --write
+                self.size_prior = SizePrior.from_dict(blob["size_prior"])
         else:
             with torch.random.fork_rng(devices=[]):  # seeded init, global RNG untouched
                 torch.manual_seed(seed)

@@ -90,6 +90,10 @@ class FinetuneStage:
     context_width: int = 0
     # the backbone checkpoint to start from (e.g. the shipped one); default: pretrain/'s
     init: Path | None = None
+    # the probability that a training phrase is a lookalike absent one (perception/training/
+    # lookalikes.py), drawn by the starting backbone's class confusion on confusion_scenes
+    hard_absent: float = 0.0
+    confusion_scenes: int = 150
     train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=3e-4, weight_decay=1e-4))
 
     def __post_init__(self) -> None:
@@ -99,6 +103,8 @@ class FinetuneStage:
             raise ValueError(f"finetune.context_width must be >= 0, got {self.context_width}")
         if self.zoom_max < 1.0 or not 0.0 <= self.p_zoom <= 1.0:
             raise ValueError("finetune: zoom_max >= 1 and p_zoom in [0, 1]")
+        if not 0.0 <= self.hard_absent < 1.0 or self.confusion_scenes < 1:
+            raise ValueError("finetune: hard_absent in [0, 1) and confusion_scenes >= 1")
 
 
 @dataclass(frozen=True)

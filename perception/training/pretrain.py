@@ -16,6 +16,7 @@ import torch.nn.functional as F
 
 from perception.training.augment import sensor_jitter, zoom
 from perception.training.data import MIN_VISIBLE_PX, ShardStore, instance_pixel_counts
+from perception.training.lookalikes import class_frequency, lookalike_absent
 from perception.training.queries import SceneObjects, sample_query
 from perception.training.vocab import Vocabulary
 
@@ -109,9 +110,15 @@ class PretrainTask:
         zoom_max: float = 1.0,
         p_zoom: float = 0.5,
         sensor: bool = False,
+        hard_absent: float = 0.0,
+        confusion: np.ndarray | None = None,
     ):
         """zoom_max: views are seen up to that many times closer (``augment.zoom``) with
-        probability p_zoom; sensor: ``augment.sensor_jitter`` on every batch."""
+        probability p_zoom; sensor: ``augment.sensor_jitter`` on every batch; hard_absent: the
+        probability that a phrase is a lookalike absent one (``lookalikes.lookalike_absent``,
+        drawn by ``confusion`` (C, C), required then)."""
+        if hard_absent and confusion is None:
+            raise ValueError("hard_absent > 0 needs a class confusion matrix")
         if phrases_per_image < 1:
             raise ValueError(f"phrases_per_image must be >= 1, got {phrases_per_image}")
         self.model = net
@@ -121,16 +128,29 @@ class PretrainTask:
         self.presence_weight = presence_weight
         self.k, self.aux_weight = int(phrases_per_image), float(aux_weight)
         self.zoom_max, self.p_zoom, self.sensor = float(zoom_max), float(p_zoom), bool(sensor)
+        self.hard_absent, self.confusion = float(hard_absent), confusion
+        # rare classes' objects get as many lookalike negatives as common ones
+        self.source_weight = 1.0 / class_frequency(store, vocab) if hard_absent else None
 
     def _phrases(self, s: int, v: int, rng):
         out = []
         for _ in range(20 * self.k):
-            q = view_sample(self.store, s, v, self.vocab, "train", rng)
+            if self.hard_absent and rng.random() < self.hard_absent:
+                q = self._lookalike(s, v, rng)
+            else:
+                q = view_sample(self.store, s, v, self.vocab, "train", rng)
             if q is not None:
                 out.append(q)
             if len(out) == self.k:
                 return out
         return None
+
+    def _lookalike(self, s: int, v: int, rng):
+        text = lookalike_absent(self.store.view_objects(s, v), self.vocab, self.confusion, rng,
+                                source_weight=self.source_weight)  # fmt: skip
+        if text is None:
+            return None
+        return text, np.zeros(self.store.mask.shape[2:], np.float32), False
 
     def batch(self, step: int, rank: int, world_size: int):
         rng = np.random.default_rng([self.seed, step, rank, 1])

@@ -142,10 +142,12 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
     store = ViewStore.load_many(st.data, st.max_scenes)
     vals = {"val": ViewStore.load(cfg.val_data, 100)}
     vals.update({f"val_{Path(p).name}": ViewStore.load(p, 100) for p in st.val_data})
+    confusion = _confusion(net, store, text, vocab, st, out) if st.hard_absent else None
     task = PretrainTask(
         net, store, text, vocab, st.batch_size, st.train.seed, crop=st.crop,
         phrases_per_image=st.phrases_per_image, aux_weight=st.aux_weight,
         zoom_max=st.zoom_max, p_zoom=st.p_zoom, sensor=st.sensor,
+        hard_absent=st.hard_absent, confusion=confusion,
     )  # fmt: skip
 
     def validate(m, n=192):  # keys "miou", "shift_wrist_miou", ... (one set per folder)
@@ -169,6 +171,27 @@ def run_finetune(cfg, resume: bool, progress: bool) -> Path | None:
         (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
         save_checkpoint(net, out / BACKBONE_FILE, vocabulary=vocab.trained_words())
     return out / BACKBONE_FILE
+
+
+def _confusion(net, store, text, vocab, st, out: Path):
+    """The starting backbone's class confusion (``lookalikes.class_confusion``), computed once
+    and kept in ``out/confusion.json`` (a resumed run draws the same lookalikes)."""
+    import numpy as np
+
+    from perception.training.lookalikes import class_confusion
+
+    path = out / "confusion.json"
+    if path.is_file():
+        blob = json.loads(path.read_text())
+        if blob["classes"] == list(vocab.classes):
+            return np.asarray(blob["confusion"])
+    # rounded as stored, so a resumed run draws from the same weights
+    conf = class_confusion(net, store, text, vocab, st.confusion_scenes, st.train.seed).round(4)
+    if _rank0():
+        out.mkdir(parents=True, exist_ok=True)
+        blob = {"classes": list(vocab.classes), "confusion": conf.tolist()}
+        path.write_text(json.dumps(blob, indent=1))
+    return conf
 
 
 def run_cache(cfg, progress: bool) -> Path:

@@ -35,9 +35,9 @@ import argparse
 from collections import Counter
 
 import numpy as np
-from fit_class_margin import MATCH_M, _shifted
+from fit_class_margin import MATCH_M, _shifted, with_class_maps
 
-from perception.competition import class_maps, class_margin, instance_class_scores
+from perception.competition import class_margin, instance_class_scores
 from perception.localizer import Localizer, LocalizerConfig
 from sim.shift import parse_axes
 
@@ -47,11 +47,8 @@ AMBIGUITY = 0.1  # LocalizerConfig.ambiguity_margin
 def collect(loc: Localizer, world: str, n: int, seed: int = 72_100) -> list[dict]:
     """Per (scene, class) whose presence passes: its candidates' score, margin and truth."""
     classes, rows = loc.words.classes, []
-    for cap, centers, cls in _shifted(n, parse_axes([world]), seed=seed):
-        cap = loc.fit_capture(cap)
-        state = loc.set_capture(cap)
-        maps = class_maps(loc.backbone, state.image_feats, classes, state.geometry.hw,
-                          state.layout)  # fmt: skip
+    shifted = _shifted(n, parse_axes([world]), seed=seed)
+    for cap, centers, cls, maps in with_class_maps(loc, shifted, classes):
         for c in classes:
             prop = loc.propose(cap, c)
             if prop.presence < loc.presence_threshold_for(cap):

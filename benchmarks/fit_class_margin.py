@@ -94,13 +94,20 @@ def _shifted(n, axes, seed=72_100):
         yield cap, np.array([s.center_world for s in states]), [s.cls for s in states]
 
 
-def _queries(loc, captures, classes, every_class: bool):
-    """Per (capture, asked class) whose presence passes: [(margin, is_true)] per candidate."""
+def with_class_maps(loc, captures, classes):
+    """(capture fitted to the backbone, true centres, classes, every class word's probability
+    maps) per (capture, centres, classes) of ``captures``, the capture set in ``loc``."""
     for cap, centers, cls in captures:
         cap = loc.fit_capture(cap)
         state = loc.set_capture(cap)
         maps = class_maps(loc.backbone, state.image_feats, classes, state.geometry.hw,
                           state.layout)  # fmt: skip
+        yield cap, centers, cls, maps
+
+
+def _queries(loc, captures, classes, every_class: bool):
+    """Per (capture, asked class) whose presence passes: [(margin, is_true)] per candidate."""
+    for cap, centers, cls, maps in with_class_maps(loc, captures, classes):
         asked = classes if every_class else sorted(set(cls) & set(classes))
         for c in asked:
             prop = loc.propose(cap, c)

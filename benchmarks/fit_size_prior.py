@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from fit_class_margin import MATCH_M, _shifted
+from fit_class_margin import MATCH_M, _shifted, with_class_maps
 
-from perception.competition import class_maps, instance_class_scores
+from perception.competition import instance_class_scores
 from perception.localizer import DEFAULT_BACKBONE_CKPT, Localizer, LocalizerConfig
 from perception.size_prior import fit_size_prior
 from sim.shift import parse_axes
@@ -45,11 +45,8 @@ def samples(loc: Localizer, world: str, n: int, seed: int = 72_100) -> list[dict
     """One sample per matched candidate instance: scene, world, extent, scores, true class."""
     classes = loc.words.classes
     out, seen = [], set()
-    for k, (cap, centers, cls) in enumerate(_shifted(n, parse_axes([world]), seed=seed)):
-        cap = loc.fit_capture(cap)
-        state = loc.set_capture(cap)
-        maps = class_maps(loc.backbone, state.image_feats, classes, state.geometry.hw,
-                          state.layout)  # fmt: skip
+    shifted = _shifted(n, parse_axes([world]), seed=seed)
+    for k, (cap, centers, cls, maps) in enumerate(with_class_maps(loc, shifted, classes)):
         for c in classes:
             prop = loc.propose(cap, c)
             for inst in prop.instances:

@@ -97,27 +97,18 @@ ship-all:
 	  perception/checkpoints --pair-decoder
 	cp runs/finetune_all/finetune/metrics.json perception/checkpoints/finetune_metrics.json
 
-# The default backbone grown by a stride-16 context stage and trained on finetune_all's mix
-# (after `make finetune-all`; perception/training/README.md), then shipped in float16.
-finetune-context: $(STAMP)
+# Recipes that train the shipped backbone further and ship it in float16: `context` (grown by a
+# stride-16 context stage, after `make finetune-all`), `lookalike` (lookalike absent phrases,
+# after `make finetune-context`); perception/training/README.md.
+FT_RECIPES := context lookalike
+$(addprefix finetune-,$(FT_RECIPES)): finetune-%: $(STAMP)
 	$(BIN)/triangulang train --resume --no-progress --config \
-	  perception/training/configs/finetune_context.yaml --stage finetune --stage calibrate
+	  perception/training/configs/finetune_$*.yaml --stage finetune --stage calibrate
 
-ship-context:
-	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_context/finetune \
+$(addprefix ship-,$(FT_RECIPES)): ship-%:
+	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_$*/finetune \
 	  perception/checkpoints --float16
-	cp runs/finetune_context/finetune/metrics.json perception/checkpoints/finetune_metrics.json
-
-# The context backbone trained further with lookalike absent phrases (after `make
-# finetune-context`; perception/training/lookalikes.py), then shipped in float16.
-finetune-lookalike: $(STAMP)
-	$(BIN)/triangulang train --resume --no-progress --config \
-	  perception/training/configs/finetune_lookalike.yaml --stage finetune --stage calibrate
-
-ship-lookalike:
-	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_lookalike/finetune \
-	  perception/checkpoints --float16
-	cp runs/finetune_lookalike/finetune/metrics.json perception/checkpoints/finetune_metrics.json
+	cp runs/finetune_$*/finetune/metrics.json perception/checkpoints/finetune_metrics.json
 
 # The class competition's size prior (perception/size_prior.py), fitted through the shipped
 # backbone on training-range scenes (seeds 72,100+) and written into its checkpoint; rerun

@@ -50,12 +50,14 @@ def main() -> int:
         if not p.exists():
             raise SystemExit(f"error: no {p}")
     torch.set_num_threads(2)
-    vocab = load_vocabulary().with_novel()
+    base = load_vocabulary()
+    vocab = base.with_novel()
     backbone = SimBackbone(checkpoint=args.checkpoint)  # its text table, else MiniLM
     net, text = backbone.net, backbone.text_encoder
     store = ViewStore.load(args.data, args.scenes)
     scores = list(object_class_scores(net, store, text, vocab, range(store.rgb.shape[0])))
-    rows = competition_table(scores, list(vocab.classes), set(vocab.classes[8:]))
+    novel = set(vocab.classes) - set(base.classes)
+    rows = competition_table(scores, list(vocab.classes), novel)
     total = sum(r["objects"] for r in rows)
     overall = sum(r["own_wins"] * r["objects"] for r in rows) / max(total, 1)
     if args.markdown:

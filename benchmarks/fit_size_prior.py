@@ -30,14 +30,14 @@ import numpy as np
 import torch
 from fit_class_margin import MATCH_M, _shifted, with_class_maps
 
-from perception.competition import instance_class_scores
+from perception.competition import class_margin, instance_class_scores
 from perception.localizer import DEFAULT_BACKBONE_CKPT, Localizer, LocalizerConfig
 from perception.size_prior import fit_size_prior
 from sim.shift import parse_axes
 
 GRID = (0.0, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3)
 MAX_LOSS = 0.02  # the share of its true targets a class may lose to the prior
-MARGIN = 0.05  # the Localizer's class margin for fixed cameras (LocalizerConfig.class_margin)
+MARGIN = LocalizerConfig().class_margin  # the Localizer's, for fixed cameras
 MIN_CLASS = 20
 
 
@@ -63,10 +63,6 @@ def samples(loc: Localizer, world: str, n: int, seed: int = 72_100) -> list[dict
     return out
 
 
-def _margin(scores: dict, c: str) -> float:
-    return scores[c] - max(v for k, v in scores.items() if k != c)
-
-
 def score_fold(rows: list[dict], prior) -> dict:
     """kept: class -> [bool] true targets kept; dropped: [bool] lookalikes dropped; named:
     [bool] best adjusted class is the true one."""
@@ -74,9 +70,10 @@ def score_fold(rows: list[dict], prior) -> dict:
     for r in rows:
         s = prior.adjust(r["scores"], r["extent"])
         t = r["true"]
-        kept[t].append(_margin(s, t) >= -MARGIN)
+        kept[t].append(class_margin(s, t) >= -MARGIN)
         named.append(max(s, key=s.get) == t)
-        dropped += [_margin(s, c) < -MARGIN for c, v in r["scores"].items() if c != t and v >= 0.5]
+        lookalikes = [c for c, v in r["scores"].items() if c != t and v >= 0.5]
+        dropped += [class_margin(s, c) < -MARGIN for c in lookalikes]
     return {"kept": kept, "dropped": dropped, "named": named}
 
 

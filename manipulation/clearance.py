@@ -57,11 +57,7 @@ def finger_clearance_m(
     return best
 
 
-# the gripper body over the fingers (2F-85-like, as the sim's gripper model): a palm 44 mm
-# (TCP x) by 110 mm (TCP y, the closing direction) whose underside is 60 mm above the TCP
-PALM_HALF_XY_M = (0.022, 0.055)
-PALM_ABOVE_TCP_M = 0.060
-PALM_MARGIN_M = 0.003
+BODY_MARGIN_M = 0.003  # the gripper body's boxes grown by this in plan and lowered by it [m]
 
 
 def outside_vessel(obstacles_m: np.ndarray | None, centre_xy_m, radius_m: float):
@@ -74,19 +70,30 @@ def outside_vessel(obstacles_m: np.ndarray | None, centre_xy_m, radius_m: float)
     return P[np.hypot(*(P[:, :2] - np.asarray(centre_xy_m, float)[:2]).T) >= radius_m]
 
 
-def overhead_obstacle(T_base_grasp: np.ndarray, obstacles_m: np.ndarray | None) -> bool:
-    """True when an obstacle point (M, 3) under the palm's plan view is taller than the palm's
-    underside at the grasp: something rests on the object, or a tall neighbour stands in the
-    palm's way. (M, 2) points carry no height: False."""
+def overhead_obstacle(
+    T_base_grasp: np.ndarray,
+    obstacles_m: np.ndarray | None,
+    gripper: GripperSpec = DEFAULT_GRIPPER,
+) -> bool:
+    """True when an obstacle point (M, 3) under a part of the gripper body (gripper.body_boxes:
+    the palm, the housing, the wrist camera beside them) is taller than that part's underside
+    at the grasp pose (4, 4): something rests on the object, or a tall neighbour stands in the
+    body's way. (M, 2) points carry no height: False."""
     if obstacles_m is None or len(obstacles_m) == 0 or np.shape(obstacles_m)[1] != 3:
         return False
     P = np.asarray(obstacles_m, dtype=float)
     T = np.asarray(T_base_grasp, dtype=float)
     d = P[:, :2] - T[:2, 3]
-    x = np.abs(d @ T[:2, 0] / np.linalg.norm(T[:2, 0]))
-    y = np.abs(d @ T[:2, 1] / np.linalg.norm(T[:2, 1]))
-    under = (x <= PALM_HALF_XY_M[0] + PALM_MARGIN_M) & (y <= PALM_HALF_XY_M[1] + PALM_MARGIN_M)
-    return bool(np.any(under & (P[:, 2] > T[2, 3] + PALM_ABOVE_TCP_M - PALM_MARGIN_M)))
+    x = d @ (T[:2, 0] / np.linalg.norm(T[:2, 0]))
+    y = d @ (T[:2, 1] / np.linalg.norm(T[:2, 1]))
+    m = BODY_MARGIN_M
+    for b in gripper.body_boxes:
+        under = (
+            (x >= b.x_m[0] - m) & (x <= b.x_m[1] + m) & (y >= b.y_m[0] - m) & (y <= b.y_m[1] + m)
+        )
+        if np.any(under & (P[:, 2] > T[2, 3] + b.above_tcp_m - m)):
+            return True
+    return False
 
 
 def outline_points_xy(

@@ -9,7 +9,7 @@ which is laid across the object's narrow side; objects rest on the table (z = 0)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -261,6 +261,32 @@ def plan_top_down_grasp(
         q_pre,
         q_grasp,
     )
+
+
+def turned_grasp(
+    plan: GraspPlan,
+    q_current_rad: np.ndarray | None,
+    gripper: GripperSpec = DEFAULT_GRIPPER,
+    limits_rad: np.ndarray = JOINT_LIMITS_RAD,
+) -> GraspPlan | None:
+    """The same grasp with the TCP turned by pi about its approach axis: the fingers meet the
+    object in the same places, the gripper body's one-sided parts (the wrist camera) stand on
+    the other side. IK nearest q_current_rad as in plan_top_down_grasp; None where it has no
+    solution."""
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0])
+    T_pre, T_grasp, T_lift = (T @ flip for T in (plan.T_base_pregrasp, plan.T_base_grasp,
+                                                  plan.T_base_lift))  # fmt: skip
+    q_pre = q_grasp = None
+    if q_current_rad is not None:
+        q_pre = ik_nearest(T_pre, q_current_rad, gripper.T_flange_tcp, limits_rad)
+        if q_pre is None:
+            return None
+        q_grasp = ik_nearest(T_grasp, q_pre, gripper.T_flange_tcp, limits_rad)
+        if q_grasp is None:
+            return None
+    return replace(plan, T_base_pregrasp=T_pre, T_base_grasp=T_grasp, T_base_lift=T_lift,
+                   yaw_rad=wrap_pi(plan.yaw_rad + math.pi), q_pregrasp_rad=q_pre,
+                   q_grasp_rad=q_grasp)  # fmt: skip
 
 
 def pick_commands(

@@ -8,6 +8,7 @@ TCP/flange +y.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,6 +18,26 @@ GRIPPER_STROKE_M = 0.085
 
 class GripperSpecError(ValueError):
     """A GripperSpec field was out of range."""
+
+
+class BodyBox(NamedTuple):
+    """A part of the gripper body above the fingers, as a plan-view box in the TCP frame: x_m,
+    y_m (low, high) [m] along TCP x and TCP y (closing), and its underside's height above the
+    TCP [m]. A neighbour taller than that inside the box meets it on the way down."""
+
+    x_m: tuple[float, float]
+    y_m: tuple[float, float]
+    above_tcp_m: float
+
+
+# The sim's gripper model (scenes/robots/gripper/gripper.xml, TCP 160 mm below the flange): the
+# palm, the housing over it, and the wrist camera's housing beside it on the +x side. A real
+# cell's bracket differs: give its boxes to GripperSpec.
+DEFAULT_BODY_BOXES = (
+    BodyBox((-0.022, 0.022), (-0.055, 0.055), 0.060),  # palm
+    BodyBox((-0.030, 0.030), (-0.045, 0.045), 0.080),  # housing
+    BodyBox((0.040, 0.064), (-0.018, 0.018), 0.085),  # wrist_cam_housing
+)
 
 
 @dataclass(frozen=True)
@@ -31,6 +52,7 @@ class GripperSpec:
     finger_thickness_m: finger extent along the closing direction (tcp y) outside the pad [m].
     max_grip_force_n: the gripper's maximum continuous grip force [N].
     max_speed_m_s: maximum finger opening speed [m/s].
+    body_boxes: the body above the fingers (``BodyBox``), for the overhead clearance check.
     """
 
     stroke_m: float = GRIPPER_STROKE_M
@@ -40,6 +62,7 @@ class GripperSpec:
     finger_thickness_m: float = 0.012
     max_grip_force_n: float = 235.0
     max_speed_m_s: float = 0.15
+    body_boxes: tuple[BodyBox, ...] = DEFAULT_BODY_BOXES
 
     def __post_init__(self) -> None:
         for name in (
@@ -54,6 +77,9 @@ class GripperSpec:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise GripperSpecError(f"GripperSpec.{name} must be finite and > 0, got {value}")
+        for b in self.body_boxes:
+            if not (b.x_m[0] < b.x_m[1] and b.y_m[0] < b.y_m[1] and b.above_tcp_m > 0.0):
+                raise GripperSpecError(f"GripperSpec.body_boxes: {b} needs low < high, above > 0")
         if self.stroke_m > 0.3:
             raise GripperSpecError(f"GripperSpec.stroke_m={self.stroke_m} m is implausibly large")
 

@@ -27,6 +27,7 @@ from manipulation.grasp import (
     GraspPlan,
     pick_commands,
     plan_top_down_grasp,
+    turned_grasp,
 )
 from manipulation.ik import ik_nearest
 from manipulation.motion import Command, GripperMove, JointMove, LinearMove
@@ -104,7 +105,7 @@ def plan_grasp(
     palm = obstacles_xy_m  # a rim grasp's palm stands over the wall, not over the inside
     if plan.source == "rim":
         palm = outside_vessel(obstacles_xy_m, centroid_m, 0.5 * plan.length_m)
-    if overhead_obstacle(plan.T_base_grasp, palm):
+    if overhead_obstacle(plan.T_base_grasp, palm, config.gripper):
         raise GraspError(
             "blocked",
             f"something under the palm (on the object, or a taller neighbour) is higher than "
@@ -203,20 +204,34 @@ RAISES_M = (0.005, 0.010, 0.015, 0.020)  # TCP raises tried over a low neighbour
 
 def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obstacles, config, kw):
     """plan, or the first alternative whose fingers clear the obstacles by
-    config.min_finger_clearance_m: the same yaw with the TCP raised (RAISES_M, up to the
-    object's mid-height: fingertips over a low neighbour), then, for objects that allow it,
-    re-yawed copies (square ones by 90 deg, round classes (config.round_classes) every 15 deg,
-    nearest the original yaw first), each also raised. The clearest wins if none is clear."""
+    config.min_finger_clearance_m and whose body clears them overhead: the plan turned by pi
+    (the wrist camera on the other side), the same yaw with the TCP raised (RAISES_M, up to
+    the object's mid-height: fingertips over a low neighbour), then, for objects that allow
+    it, re-yawed copies (square ones by 90 deg, round classes (config.round_classes) every 15
+    deg, nearest the original yaw first), each also raised; every one also turned. The
+    clearest wins if none is clear."""
     need = config.min_finger_clearance_m
 
-    def clearance(p: GraspPlan) -> float:  # the fingers' gap; -1 when the palm meets something
-        if overhead_obstacle(p.T_base_grasp, obstacles):
+    def clearance(p: GraspPlan) -> float:  # the fingers' gap; -1 when the body meets something
+        if overhead_obstacle(p.T_base_grasp, obstacles, config.gripper):
             return -1.0
         return finger_clearance_m(p.T_base_grasp, p.opening_m, obstacles, config.gripper)
 
+    def turned(p: GraspPlan) -> GraspPlan | None:
+        return turned_grasp(p, q_current_rad, config.gripper, kw["limits_rad"])
+
     clear = clearance(plan)
-    if clear >= need or extent_m is None:
+    if clear >= need:
         return plan
+    best = (clear, plan)
+    flipped = turned(plan)
+    if flipped is not None:
+        cl = clearance(flipped)
+        if cl >= need:
+            return flipped
+        best = max(best, (cl, flipped), key=lambda b: b[0])
+    if extent_m is None:
+        return best[1]
     is_round = class_hint in config.round_classes
     # (axis, raises): the plan's own yaw is only raised; each re-yaw is tried as planned first
     axes = [] if axis_xy is None else [(np.asarray(axis_xy, dtype=float), RAISES_M)]
@@ -228,7 +243,6 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
             ca, sa = math.cos(a), math.sin(a)
             axes.append((np.array([ca * u[0] - sa * u[1], sa * u[0] + ca * u[1]]),
                          (0.0, *RAISES_M)))  # fmt: skip
-    best = (clear, plan)
     for axis, raises in axes:
         for raise_m in raises:
             try:
@@ -237,11 +251,14 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
                                            **kw)  # fmt: skip
             except GraspError:
                 continue
-            cl = clearance(cand)
-            if cl >= need:
-                return cand
-            if cl > best[0]:
-                best = (cl, cand)
+            for p in (cand, turned(cand)):
+                if p is None:
+                    continue
+                cl = clearance(p)
+                if cl >= need:
+                    return p
+                if cl > best[0]:
+                    best = (cl, p)
     return best[1]
 
 

@@ -17,7 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipulation.clearance import finger_clearance_m, outside_vessel, overhead_obstacle
-from manipulation.grasp import GraspConfig, GraspError, GraspPlan, top_down_tcp, wrap_pi
+from manipulation.grasp import (
+    GraspConfig,
+    GraspError,
+    GraspPlan,
+    top_down_tcp,
+    turned_grasp,
+    wrap_pi,
+)
 from manipulation.gripper import DEFAULT_GRIPPER, GripperSpec
 from manipulation.ik import ik_nearest
 from manipulation.kinematics import JOINT_LIMITS_RAD, fk
@@ -220,9 +227,14 @@ def plan_rim_grasp(
                 continue
         plan = GraspPlan(T_pre, T_grasp, T_lift, float(opening), rim.wall_m, 2.0 * R, H,
                          float(yaw), False, "rim", q_pre, q_grasp)  # fmt: skip
-        clear = finger_clearance_m(T_grasp, opening, obstacles_xy_m, gripper)
-        if overhead_obstacle(T_grasp, outside):
-            clear = -1.0  # the palm over this rim point meets a taller neighbour
+        if overhead_obstacle(T_grasp, outside, gripper):
+            # the body over this rim point meets a taller neighbour: the wrist camera may not
+            turned = turned_grasp(plan, q_current_rad, gripper, limits_rad)
+            if turned is not None and not overhead_obstacle(turned.T_base_grasp, outside, gripper):
+                plan = turned
+        clear = finger_clearance_m(plan.T_base_grasp, opening, obstacles_xy_m, gripper)
+        if overhead_obstacle(plan.T_base_grasp, outside, gripper):
+            clear = -1.0
         if clear >= min_clearance_m:
             return plan
         if best is None or clear > best[0]:

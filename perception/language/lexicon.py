@@ -36,6 +36,12 @@ KIND_LEXFILES: dict[str, frozenset[int]] = {
     "colour": frozenset({0, 7}),
     "object": frozenset({6, 17, 25}),
 }
+# A fruit on the table: an object concept whose own name is first a noun.food or noun.plant
+# ("apple", "banana") also counts those senses, where WordNet files its kinds ("bosc" is a pear,
+# the food; "plantain" a banana tree, the plant). Other objects do not: a plate is also a main
+# course, a box a shrub.
+NOUN_FOOD, NOUN_PLANT = 13, 20
+FRUIT_LEXFILES = frozenset({NOUN_FOOD, NOUN_PLANT})
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,8 @@ class Lexicon:
         out: dict[tuple[int, str], list[tuple[str, str, int]]] = {}
         for concept, words in self.concepts.items():
             lexfiles = KIND_LEXFILES[self.kinds[concept]]
+            if self.kinds[concept] == "object" and self._first_lexfile(concept) in FRUIT_LEXFILES:
+                lexfiles = lexfiles | FRUIT_LEXFILES
             for w in words:
                 for pos in ("n", "a"):
                     for base in self.wordnet.base_forms(w, pos):
@@ -127,6 +135,13 @@ class Lexicon:
                             if self.wordnet.synset(key).lexfile in lexfiles:
                                 out.setdefault(key, []).append((concept, w, rank))
         return out
+
+    def _first_lexfile(self, name: str) -> int | None:
+        """The lexicographer file of the most frequent noun sense of ``name``, None if none."""
+        for base in self.wordnet.base_forms(name, "n"):
+            for key in self.wordnet.synsets(base, "n"):
+                return self.wordnet.synset(key).lexfile
+        return None
 
     # ---- one word ----------------------------------------------------------------------
 
@@ -191,7 +206,11 @@ class Lexicon:
                             nxt.append(t)
                 frontier = nxt
             for p in self.wordnet.synset(key).pointers:
-                if p.symbol in HYPONYM:
+                # no step down into a plant: "herb" is no banana, though a banana tree is one
+                if (
+                    p.symbol in HYPONYM
+                    and self.wordnet.synset((p.offset, p.pos)).lexfile != NOUN_PLANT
+                ):
                     t = (p.offset, p.pos)
                     out[t] = min(out.get(t, float("inf")), base_cost + cfg.down)
         return out

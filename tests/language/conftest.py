@@ -12,7 +12,7 @@ import pytest
 
 HEADER = "  1 A test WordNet database written by tests/language/conftest.py.  \n"
 
-# lexfiles: 0 adj.all, 6 noun.artifact, 7 noun.attribute, 13 noun.food
+# lexfiles: 0 adj.all, 6 noun.artifact, 7 noun.attribute, 13 noun.food, 20 noun.plant
 SYNSETS = [
     ("color", "n", 7, ["color", "colour"], []),
     ("red_n", "n", 7, ["red", "redness"], [("@", "color")]),
@@ -37,6 +37,13 @@ SYNSETS = [
     ("citrus", "n", 13, ["citrus"], [("~", "lemon"), ("~", "lime")]),
     ("lemon", "n", 13, ["lemon"], [("@", "citrus")]),
     ("lime", "n", 13, ["lime"], [("@", "citrus")]),
+    # a fruit is a food (13) or a plant (20); a plate is also a main course (food)
+    ("pear", "n", 13, ["pear"], [("~", "bosc")]),
+    ("bosc", "n", 13, ["bosc"], [("@", "pear")]),
+    ("herb", "n", 20, ["herb"], [("~", "banana_tree")]),
+    ("banana_tree", "n", 20, ["banana", "banana_tree"], [("@", "herb"), ("~", "dwarf_banana")]),
+    ("dwarf_banana", "n", 20, ["dwarf_banana"], [("@", "banana_tree")]),
+    ("main_course", "n", 13, ["main_course", "plate"], []),
     ("red_a", "a", 0, ["red", "scarlet", "crimson"], [("+", "red_n")]),
     ("dark_a", "a", 0, ["dark"], [("&", "black_a")]),
     ("black_a", "a", 0, ["black"], []),

@@ -65,6 +65,16 @@ def test_a_rare_sense_outside_the_concept_kind_does_not_count(lexicon):
     assert lexicon.match("jet") is None
 
 
+def test_a_fruit_counts_its_food_and_plant_senses_and_only_a_fruit(wordnet_root):
+    vocab = {"object": {"pear": ["pear"], "banana": ["banana"], "plate": ["plate"]}}
+    lex = Lexicon(vocab, WordNet(wordnet_root))
+    assert (lex.match("bosc").concept, lex.match("bosc").via) == ("pear", "pear")  # a food
+    assert lex.match("dwarf banana").concept == "banana"  # a plant: WordNet's banana tree
+    assert lex.match("herb") is None  # no step down into a plant: not every herb is a banana
+    # "plate" is first an artifact: its main-course sense names no plate
+    assert lex.match("main course") is None
+
+
 def test_ties_between_concepts_stay_unchanged(lexicon):
     # a dish is a generalisation of both bowl and plate
     assert lexicon.match("dish") is None
@@ -120,6 +130,12 @@ def test_the_shipped_vocabulary_on_the_real_wordnet():
     for word, wrong in (("lime", "yellow"), ("saucer", "bowl"), ("sphere", "cube")):
         got = lex.match(word)
         assert got is None or got.concept != wrong, (word, got)
+    # the novel classes' fruit through WordNet's food and plant senses, and nothing else's
+    full = Lexicon(vocab.with_novel().trained_words(), WordNet())
+    for word, concept in (("bosc", "pear"), ("granny smith", "apple"), ("dwarf banana", "banana")):
+        assert full.match(word).concept == concept, word
+    for word in ("herb", "main course", "boxwood"):
+        assert full.match(word) is None, word
 
 
 def test_the_last_object_word_is_the_head_of_a_compound(lexicon):

@@ -15,6 +15,14 @@ whose raw score on it is >= 0.5). Chosen: the largest weight at which no class o
 whose best adjusted class is their own. (A first rule, the best mean of that last share,
 chose 0.1 and cost in-distribution balls to the apple: development episodes 97 -> 92%.)
 
+Then the gate (``SizePrior.max_z``: an instance whose size feature lies more than max_z
+standard deviations above its class mean is no instance of it), at the chosen weight and by
+the same cross-validation: the smallest max_z of ``GATE_GRID`` at which no class of any world
+(with >= 20 samples) loses more than ``MAX_LOSS`` of the true targets the competition keeps.
+Printed per max_z and world: targets lost, and the lookalikes the competition kept that the
+gate drops. ``--write`` stores the gate only with ``--gate``: on development episodes it
+changed 5 of 500 (3 won, 2 lost), so the shipped prior has none.
+
     MUJOCO_GL=egl python benchmarks/fit_size_prior.py --worlds all none --scenes 160 80 \\
         [--checkpoint perception/checkpoints/sim_backbone.pt] [--write]
 """
@@ -22,8 +30,10 @@ chose 0.1 and cost in-distribution balls to the apple: development episodes 97 -
 from __future__ import annotations
 
 import argparse
+import math
 import pickle
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +46,7 @@ from perception.size_prior import fit_size_prior
 from sim.shift import parse_axes
 
 GRID = (0.0, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3)
+GATE_GRID = (2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, math.inf)
 MAX_LOSS = 0.02  # the share of its true targets a class may lose to the prior
 MARGIN = LocalizerConfig().class_margin  # the Localizer's, for fixed cameras
 MIN_CLASS = 20
@@ -105,12 +116,46 @@ def holds(res: dict, w: float) -> bool:
     return True
 
 
+def cross_validate_gate(rows: list[dict], worlds: list[str], weight: float) -> dict:
+    """max_z -> world -> {"lost": class -> [bool] kept true targets the gate drops,
+    "dropped": [bool] kept lookalikes (raw score >= 0.5) it drops}, both folds pooled."""
+    res = {z: {w: {"lost": defaultdict(list), "dropped": []} for w in worlds} for z in GATE_GRID}
+    for fit_parity in (0, 1):
+        train = [(r["extent"], r["true"]) for r in rows if r["scene"] % 2 == fit_parity]
+        prior = fit_size_prior(train, weight)
+        for r in rows:
+            if r["scene"] % 2 == fit_parity or r["world"] not in worlds:
+                continue
+            s = prior.adjust(r["scores"], r["extent"])
+            for c, v in r["scores"].items():
+                is_true = c == r["true"]
+                if (not is_true and v < 0.5) or class_margin(s, c) < -MARGIN:
+                    continue  # not a candidate of c, or the competition drops it already
+                for z in GATE_GRID:
+                    drop = replace(prior, max_z=z).too_large(r["extent"], c)
+                    agg = res[z][r["world"]]
+                    if is_true:
+                        agg["lost"][c].append(drop)
+                    else:
+                        agg["dropped"].append(drop)
+    return res
+
+
+def gate_holds(res: dict, z: float) -> bool:
+    """No class of any world loses more than MAX_LOSS of its kept true targets to the gate."""
+    return all(np.mean(v) <= MAX_LOSS for agg in res[z].values()
+               for v in agg["lost"].values() if len(v) >= MIN_CLASS)  # fmt: skip
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--worlds", nargs="+", default=["all", "none"])
     ap.add_argument("--scenes", nargs="+", type=int, default=[160, 80])
     ap.add_argument("--checkpoint", default=str(DEFAULT_BACKBONE_CKPT))
     ap.add_argument("--write", action="store_true", help="store the prior in --checkpoint")
+    ap.add_argument("--gate", action="store_true",
+                    help="also store the chosen gate (max_z); without it none (measured on "
+                         "development episodes: no gain, so not shipped)")  # fmt: skip
     ap.add_argument("--samples", help="a pickle of the samples: read if it exists, else written")
     args = ap.parse_args()
     if len(args.scenes) != len(args.worlds):
@@ -138,8 +183,19 @@ def main() -> int:
             print(f"{w:6.2f}  {world:5s}  {100 * kept:11.1f}%  {100 * dropped:17.1f}%"
                   f"  {100 * named:4.1f}%  {holds(res, w)}")  # fmt: skip
     best = max(w for w in GRID if holds(res, w))
-    prior = fit_size_prior([(r["extent"], r["true"]) for r in rows], best)
-    print(f"chosen weight {best}; per class (height, long, short) [cm]:")
+    gates = cross_validate_gate(rows, args.worlds, best)
+    print(f"at weight {best}: max_z  world  targets lost  kept lookalikes dropped  holds")
+    for z, by_world in gates.items():
+        for world, agg in by_world.items():
+            lost = np.mean([x for v in agg["lost"].values() for x in v])
+            dropped = np.mean(agg["dropped"])
+            print(f"{z:5.1f}  {world:5s}  {100 * lost:11.1f}%  {100 * dropped:22.1f}%"
+                  f"  {gate_holds(gates, z)}")  # fmt: skip
+    max_z = min(z for z in GATE_GRID if gate_holds(gates, z))
+    stored = max_z if args.gate else math.inf
+    prior = fit_size_prior([(r["extent"], r["true"]) for r in rows], best, max_z=stored)
+    print(f"chosen weight {best}, max_z {max_z} ({'stored' if args.gate else 'not stored'}); "
+          "per class (height, long, short) [cm]:")  # fmt: skip
     for c in prior.mean:
         print(f"  {c:10s} " + " ".join(f"{100 * np.exp(m):5.1f}" for m in prior.mean[c]))
     if args.write:

@@ -2,7 +2,9 @@
 
 When an answer is ``not_found`` with some evidence (a candidate, or one the class competition
 dropped, whose consensus is at least ``LookAgainConfig.min_evidence`` of the presence
-threshold), ``ambiguous``, or found but seen in fewer than ``min_views`` views, the arm takes
+threshold), ``ambiguous``, found but seen in fewer than ``min_views`` views, or found while
+the class competition gave another instance the query's word matched to another class (a
+lookalike beside the chosen one: which is which is settled closer), the arm takes
 closer views around the candidate(s) (``distance_m`` from each, looking down at
 ``elevation_deg``, from the robot side and both flanks), the new views join the old ones in
 the base frame, and perception decides again. At most ``rounds`` rounds, each reported. One
@@ -30,7 +32,9 @@ class LookAgainConfig:
     elevation_deg: viewing elevation; azimuths_deg: around the candidate, 0 = from the robot's
     side; min_evidence: the share of the presence threshold a not-found candidate needs to be
     looked at again; max_candidates: how many to look at; min_views: a found object seen in
-    fewer views than this is looked at again."""
+    fewer views than this is looked at again; contested: a found object is looked at again,
+    with the best instance the class competition took from the query's class, when there is
+    one."""
 
     rounds: int = 1
     distance_m: float = 0.36
@@ -39,6 +43,7 @@ class LookAgainConfig:
     min_evidence: float = 0.5
     max_candidates: int = 2
     min_views: int = 2
+    contested: bool = True
 
 
 def look_at_rotation(p_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
@@ -98,9 +103,15 @@ def look_again_targets(status: str, detail: dict, threshold: float,
     elif status == "found":
         i = detail.get("chosen_index")
         chosen = detail.get("candidates", [])[i] if i is not None else None
-        if chosen is None or len(chosen.get("views", [])) >= cfg.min_views:
+        if chosen is None:
             return []
-        keep = [chosen]  # seen in too few views to trust: look at it from more sides
+        rivals = sorted(detail.get("contested", []), key=lambda c: -float(c.get("score", 0.0)))
+        if len(chosen.get("views", [])) < cfg.min_views:
+            keep = [chosen]  # seen in too few views to trust: look at it from more sides
+        elif cfg.contested and rivals:
+            keep = [chosen, *rivals][: cfg.max_candidates]  # which one is the query's class?
+        else:
+            return []
     else:
         return []
     if detail.get("frame") not in (None, "world", "base"):

@@ -55,13 +55,16 @@ def keep_by_class(
     size_prior: SizePrior | None = None,
 ) -> list[Instance]:
     """The instances (order kept) whose target-class margin is at least -margin; with
-    size_prior, the class scores first adjusted by each instance's measured extent."""
+    size_prior, the class scores first adjusted by each instance's measured extent, and an
+    instance too large for the target class (``SizePrior.too_large``) dropped."""
     if target not in class_maps:
         raise ValueError(f"no class map for {target!r}: {sorted(class_maps)}")
     kept = []
     for i in instances:
         scores = instance_class_scores(i, probs, class_maps, mask_threshold)
         if size_prior is not None:
+            if size_prior.too_large(i.extent_m, target):
+                continue
             scores = size_prior.adjust(scores, i.extent_m)
         if class_margin(scores, target) >= -margin:
             kept.append(i)

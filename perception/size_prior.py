@@ -5,11 +5,15 @@ the backbone, but their 3D instances differ in height and footprint. Per class, 
 Gaussian over the log of an instance's measured extent (height, then the larger and the
 smaller horizontal extent) is fitted on training scenes through the Localizer's own
 instances (``benchmarks/fit_size_prior.py``), and the competition adds ``weight`` times its
-log-likelihood to each class's score (``adjust``). Pure numpy.
+log-likelihood to each class's score (``adjust``). An instance larger than its class allows
+(a size feature more than ``max_z`` standard deviations above the class mean: a glass asked
+for as a bowl, two touching objects merged) is no instance of it at all (``too_large``); the
+gate is one-sided because a partly seen object measures small, never large. Pure numpy.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -31,17 +35,22 @@ def size_features(extent_m: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class SizePrior:
     """mean / std: class -> (3,) of ``size_features`` [log m]; weight: the log-likelihood's
-    factor added to the competition's class scores (probabilities in [0, 1])."""
+    factor added to the competition's class scores (probabilities in [0, 1]); max_z: the
+    largest excess of a size feature over its class mean, in standard deviations, an instance
+    of the class may have (inf: no gate)."""
 
     mean: Mapping[str, tuple[float, float, float]]
     std: Mapping[str, tuple[float, float, float]]
     weight: float
+    max_z: float = math.inf
 
     def __post_init__(self) -> None:
         if set(self.mean) != set(self.std):
             raise ValueError("size prior: mean and std name different classes")
         if self.weight < 0 or any(min(s) <= 0 for s in self.std.values()):
             raise ValueError("size prior: weight >= 0 and every std > 0")
+        if not self.max_z > 0:
+            raise ValueError(f"size prior: max_z must be > 0 (inf: no gate), got {self.max_z}")
 
     def log_likelihood(self, extent_m: np.ndarray, cls: str) -> float:
         """The class's log density of the instance's size features, at least ``FLOOR``."""
@@ -49,6 +58,14 @@ class SizePrior:
         mu, sd = np.asarray(self.mean[cls]), np.asarray(self.std[cls])
         ll = -0.5 * float((((x - mu) / sd) ** 2).sum()) - float(np.log(sd).sum())
         return max(ll, FLOOR)
+
+    def too_large(self, extent_m: np.ndarray, cls: str) -> bool:
+        """True when a size feature of the instance lies more than ``max_z`` standard
+        deviations above the class's mean; False for a class without a fitted size."""
+        if cls not in self.mean or math.isinf(self.max_z):
+            return False
+        z = (size_features(extent_m) - np.asarray(self.mean[cls])) / np.asarray(self.std[cls])
+        return bool(z.max() > self.max_z)
 
     def adjust(self, scores: Mapping[str, float], extent_m: np.ndarray) -> dict[str, float]:
         """Class scores plus weight x the log-likelihood relative to the best class's (so the
@@ -64,6 +81,7 @@ class SizePrior:
             "mean": {c: list(v) for c, v in self.mean.items()},
             "std": {c: list(v) for c, v in self.std.items()},
             "weight": self.weight,
+            "max_z": self.max_z,
         }
 
     @classmethod
@@ -72,11 +90,15 @@ class SizePrior:
             mean={c: tuple(float(x) for x in v) for c, v in blob["mean"].items()},
             std={c: tuple(float(x) for x in v) for c, v in blob["std"].items()},
             weight=float(blob["weight"]),
+            max_z=float(blob.get("max_z", math.inf)),  # checkpoints before the gate: none
         )
 
 
 def fit_size_prior(
-    samples: Iterable[tuple[np.ndarray, str]], weight: float, min_std: float = 0.05
+    samples: Iterable[tuple[np.ndarray, str]],
+    weight: float,
+    min_std: float = 0.05,
+    max_z: float = math.inf,
 ) -> SizePrior:
     """samples: (extent_m (3,), true class) of matched instances -> per class the mean and
     std (at least min_std, in log units: 5%) of their size features; classes with fewer than
@@ -90,4 +112,4 @@ def fit_size_prior(
             X = np.stack(xs)
             mean[c] = tuple(float(v) for v in X.mean(0))
             std[c] = tuple(float(v) for v in np.maximum(X.std(0), min_std))
-    return SizePrior(mean=mean, std=std, weight=float(weight))
+    return SizePrior(mean=mean, std=std, weight=float(weight), max_z=float(max_z))

@@ -101,3 +101,31 @@ def test_a_checkpoint_carries_its_prior_and_the_localizer_can_leave_it_out(tmp_p
     on = Localizer(backbone, None, None, LocalizerConfig(lexicon="none"))
     off = Localizer(backbone, None, None, LocalizerConfig(lexicon="none", size_prior=False))
     assert on.competition_size_prior() == prior and off.competition_size_prior() is None
+
+
+def test_the_gate_refuses_an_instance_too_large_for_its_class_and_never_a_small_one():
+    prior = fit_size_prior(_samples(np.random.default_rng(5)), 0.0, max_z=3.5)
+    assert not prior.too_large(GLASS, "glass")
+    assert prior.too_large(GLASS * [1.0, 1.0, 1.6], "glass")  # 60% taller: two merged?
+    assert not prior.too_large(GLASS * 0.4, "glass")  # a partly seen glass measures small
+    assert not prior.too_large(GLASS * 5, "can")  # no fitted size: no gate
+    assert not fit_size_prior(_samples(np.random.default_rng(5)), 0.0).too_large(GLASS * 5, "glass")
+    # the checkpoint keeps the gate; a prior stored before it had none
+    assert SizePrior.from_dict(prior.to_dict()).max_z == 3.5
+    old = {k: v for k, v in prior.to_dict().items() if k != "max_z"}
+    assert SizePrior.from_dict(old).max_z == float("inf")
+    with pytest.raises(ValueError, match="max_z"):
+        SizePrior(mean={"a": (0, 0, 0)}, std={"a": (0.1, 0.1, 0.1)}, weight=0.1, max_z=0.0)
+
+
+def test_the_competition_drops_a_glass_asked_for_as_a_mug_only_when_gated():
+    probs = np.zeros((1, 1, 8, 8), np.float32)
+    probs[0, 0, :, :4] = 0.9
+    maps = {"glass": np.full((1, 8, 8), 0.40, np.float32),
+            "mug": np.full((1, 8, 8), 0.62, np.float32)}  # fmt: skip
+    c = np.zeros(3)
+    taller = Instance(c, c, GLASS * [1.0, 1.0, 1.3], 0.9, ((0, 0),), 10, (c,), (0.9,))
+    loose = fit_size_prior(_samples(np.random.default_rng(6)), 0.0)
+    gated = fit_size_prior(_samples(np.random.default_rng(6)), 0.0, max_z=3.5)
+    assert keep_by_class([taller], probs, maps, "mug", 0.5, 0.05, loose) == [taller]
+    assert keep_by_class([taller], probs, maps, "mug", 0.5, 0.05, gated) == []

@@ -2,9 +2,9 @@
 
 When an answer is ``not_found`` with some evidence (a candidate, or one the class competition
 dropped, whose consensus is at least ``LookAgainConfig.min_evidence`` of the presence
-threshold), ``ambiguous``, found but seen in fewer than ``min_views`` views, or found while
-the class competition gave another instance the query's word matched to another class (a
-lookalike beside the chosen one: which is which is settled closer), the arm takes
+threshold), ``ambiguous``, found but seen in fewer than ``min_views`` views, or (off by
+default, ``LookAgainConfig.contested``) found while the class competition gave another
+instance the query's word matched to another class, the arm takes
 closer views around the candidate(s) (``distance_m`` from each, looking down at
 ``elevation_deg``, from the robot side and both flanks), the new views join the old ones in
 the base frame, and perception decides again. At most ``rounds`` rounds, each reported. One
@@ -34,7 +34,8 @@ class LookAgainConfig:
     looked at again; max_candidates: how many to look at; min_views: a found object seen in
     fewer views than this is looked at again; contested: a found object is looked at again,
     with the best instance the class competition took from the query's class, when there is
-    one."""
+    one (off: on fresh shifted wrist episodes the closer views lost 5 of 100 and won none, the
+    novel classes read worse up close; benchmarks/results/gripper_body_lookagain_2026-12-25)."""
 
     rounds: int = 1
     distance_m: float = 0.36
@@ -43,7 +44,7 @@ class LookAgainConfig:
     min_evidence: float = 0.5
     max_candidates: int = 2
     min_views: int = 2
-    contested: bool = True
+    contested: bool = False
 
 
 def look_at_rotation(p_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:

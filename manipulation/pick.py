@@ -108,8 +108,9 @@ def plan_grasp(
     if overhead_obstacle(plan.T_base_grasp, palm, config.gripper):
         raise GraspError(
             "blocked",
-            f"something under the palm (on the object, or a taller neighbour) is higher than "
-            f"the palm at the grasp {np.round(plan.T_base_grasp[:3, 3], 3)} m",
+            f"something under the gripper's body (on the object, or a taller neighbour) is "
+            f"higher than its underside at the grasp {np.round(plan.T_base_grasp[:3, 3], 3)} m "
+            "(every yaw tried, turned too)",
             plan.width_m,
         )
     clear = finger_clearance_m(plan.T_base_grasp, plan.opening_m, obstacles_xy_m, config.gripper)

@@ -34,9 +34,9 @@ def test_which_answers_are_worth_another_look():
     assert [t[0] for t in _targets(contested, 0.6, cfg)] == [0.8]  # another class won it
     rival = _answer("found", [_cand(0.5, 0.9)], chosen=0)
     rival.detail["contested"] = [_cand(0.7, 0.3), _cand(0.8, 0.6)]
-    assert [t[0] for t in _targets(rival, 0.6, cfg)] == [0.5, 0.8]  # the chosen and its rival
-    off = LookAgainConfig(contested=False)
-    assert _targets(rival, 0.6, off) == []
+    assert _targets(rival, 0.6, cfg) == []  # off by default (measured: it cost episodes)
+    on = LookAgainConfig(contested=True)
+    assert [t[0] for t in _targets(rival, 0.6, on)] == [0.5, 0.8]  # the chosen and its rival
     cam = _answer("not_found", [_cand(0.5, 0.5)], frame="cam:wrist0")
     assert _targets(cam, 0.6, cfg) == []  # not in the base frame: nowhere to look
 

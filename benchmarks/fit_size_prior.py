@@ -33,7 +33,6 @@ import argparse
 import math
 import pickle
 from collections import defaultdict
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -131,8 +130,9 @@ def cross_validate_gate(rows: list[dict], worlds: list[str], weight: float) -> d
                 is_true = c == r["true"]
                 if (not is_true and v < 0.5) or class_margin(s, c) < -MARGIN:
                     continue  # not a candidate of c, or the competition drops it already
+                excess = prior.excess(r["extent"], c)
                 for z in GATE_GRID:
-                    drop = replace(prior, max_z=z).too_large(r["extent"], c)
+                    drop = excess > z  # SizePrior.too_large at max_z = z
                     agg = res[z][r["world"]]
                     if is_true:
                         agg["lost"][c].append(drop)

@@ -12,12 +12,10 @@ nothing to pick.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections import Counter
-from pathlib import Path
 
-from shift_failures import GROUPS, _group
+from shift_failures import GROUPS, _group, read_records
 
 from sim.objects import load_vocabulary
 
@@ -34,14 +32,7 @@ def sign_test_p(won: int, lost: int) -> float:
 
 def _load(path: str) -> dict[tuple, dict]:
     """(id, mode, geometry) -> record: a run of several modes holds each episode once per mode."""
-    p = Path(path)
-    if not p.is_file():
-        raise SystemExit(f"error: no file {path}")
-    try:
-        rows = [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
-    except json.JSONDecodeError as err:
-        raise SystemExit(f"error: {path} is not a bench's episodes.jsonl ({err})") from None
-    return {(r["id"], r.get("mode"), r.get("geometry")): r for r in rows}
+    return {(r["id"], r.get("mode"), r.get("geometry")): r for r in read_records(path)}
 
 
 def main() -> int:

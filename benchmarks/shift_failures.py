@@ -40,18 +40,23 @@ def split_failures(records: list[dict], novel: set[str]) -> dict:
     return dict(out)
 
 
+def read_records(path: str | Path) -> list[dict]:
+    """A bench's episodes.jsonl; SystemExit with a one-line error for a missing or bad file."""
+    path = Path(path)
+    if not path.is_file():
+        raise SystemExit(f"error: no file {path}")
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except json.JSONDecodeError as err:
+        raise SystemExit(f"error: {path} is not a bench's episodes.jsonl ({err})") from None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("episodes", help="a bench's episodes.jsonl")
     ap.add_argument("--markdown", action="store_true", help="a markdown table")
     args = ap.parse_args()
-    path = Path(args.episodes)
-    if not path.is_file():
-        raise SystemExit(f"error: no file {path}")
-    try:
-        records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except json.JSONDecodeError as err:
-        raise SystemExit(f"error: {path} is not a bench's episodes.jsonl ({err})") from None
+    records = read_records(args.episodes)
     novel = set(load_vocabulary().of_kind("novel"))
     res = split_failures(records, novel)
     if args.markdown:

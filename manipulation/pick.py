@@ -221,45 +221,43 @@ def _clear_body_grasp(plan, c, q_current_rad, extent_m, axis_xy, class_hint, obs
     def turned(p: GraspPlan) -> GraspPlan | None:
         return turned_grasp(p, q_current_rad, config.gripper, kw["limits_rad"])
 
-    clear = clearance(plan)
-    if clear >= need:
-        return plan
-    best = (clear, plan)
-    flipped = turned(plan)
-    if flipped is not None:
-        cl = clearance(flipped)
-        if cl >= need:
-            return flipped
-        best = max(best, (cl, flipped), key=lambda b: b[0])
-    if extent_m is None:
-        return best[1]
-    is_round = class_hint in config.round_classes
-    # (axis, raises): the plan's own yaw is only raised; each re-yaw is tried as planned first
-    axes = [] if axis_xy is None else [(np.asarray(axis_xy, dtype=float), RAISES_M)]
-    if plan.symmetric and (axis_xy is not None or is_round):
-        step = 15.0 if is_round else 90.0
-        angles = sorted(np.arange(step, 180.0, step), key=lambda a: min(a, 180.0 - a))
-        u = np.array([1.0, 0.0]) if axis_xy is None else np.asarray(axis_xy, dtype=float)
-        for a in np.deg2rad(angles):
-            ca, sa = math.cos(a), math.sin(a)
-            axes.append((np.array([ca * u[0] - sa * u[1], sa * u[0] + ca * u[1]]),
-                         (0.0, *RAISES_M)))  # fmt: skip
-    for axis, raises in axes:
-        for raise_m in raises:
-            try:
-                cand = plan_top_down_grasp(c, extent_m=extent_m, principal_axis_xy=axis,
-                                           q_current_rad=q_current_rad, raise_m=raise_m,
-                                           **kw)  # fmt: skip
-            except GraspError:
-                continue
-            for p in (cand, turned(cand)):
-                if p is None:
+    def alternatives():  # in the order the docstring gives, each followed by its turned copy
+        yield turned(plan)
+        if extent_m is None:
+            return
+        is_round = class_hint in config.round_classes
+        # (axis, raises): the plan's own yaw is only raised; each re-yaw is tried as planned first
+        axes = [] if axis_xy is None else [(np.asarray(axis_xy, dtype=float), RAISES_M)]
+        if plan.symmetric and (axis_xy is not None or is_round):
+            step = 15.0 if is_round else 90.0
+            angles = sorted(np.arange(step, 180.0, step), key=lambda a: min(a, 180.0 - a))
+            u = np.array([1.0, 0.0]) if axis_xy is None else np.asarray(axis_xy, dtype=float)
+            for a in np.deg2rad(angles):
+                ca, sa = math.cos(a), math.sin(a)
+                axes.append((np.array([ca * u[0] - sa * u[1], sa * u[0] + ca * u[1]]),
+                             (0.0, *RAISES_M)))  # fmt: skip
+        for axis, raises in axes:
+            for raise_m in raises:
+                try:
+                    cand = plan_top_down_grasp(c, extent_m=extent_m, principal_axis_xy=axis,
+                                               q_current_rad=q_current_rad, raise_m=raise_m,
+                                               **kw)  # fmt: skip
+                except GraspError:
                     continue
-                cl = clearance(p)
-                if cl >= need:
-                    return p
-                if cl > best[0]:
-                    best = (cl, p)
+                yield cand
+                yield turned(cand)
+
+    best = (clearance(plan), plan)
+    if best[0] >= need:
+        return plan
+    for p in alternatives():
+        if p is None:  # a turned copy without an IK solution
+            continue
+        cl = clearance(p)
+        if cl >= need:
+            return p
+        if cl > best[0]:
+            best = (cl, p)
     return best[1]
 
 

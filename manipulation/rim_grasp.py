@@ -227,14 +227,13 @@ def plan_rim_grasp(
                 continue
         plan = GraspPlan(T_pre, T_grasp, T_lift, float(opening), rim.wall_m, 2.0 * R, H,
                          float(yaw), False, "rim", q_pre, q_grasp)  # fmt: skip
-        if overhead_obstacle(T_grasp, outside, gripper):
-            # the body over this rim point meets a taller neighbour: the wrist camera may not
+        blocked = overhead_obstacle(T_grasp, outside, gripper)
+        if blocked:  # the body over this rim point meets a taller neighbour: try it turned
             turned = turned_grasp(plan, q_current_rad, gripper, limits_rad)
             if turned is not None and not overhead_obstacle(turned.T_base_grasp, outside, gripper):
-                plan = turned
-        clear = finger_clearance_m(plan.T_base_grasp, opening, obstacles_xy_m, gripper)
-        if overhead_obstacle(plan.T_base_grasp, outside, gripper):
-            clear = -1.0
+                plan, blocked = turned, False
+        clear = -1.0 if blocked else finger_clearance_m(plan.T_base_grasp, opening,
+                                                        obstacles_xy_m, gripper)  # fmt: skip
         if clear >= min_clearance_m:
             return plan
         if best is None or clear > best[0]:

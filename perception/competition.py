@@ -61,10 +61,10 @@ def keep_by_class(
         raise ValueError(f"no class map for {target!r}: {sorted(class_maps)}")
     kept = []
     for i in instances:
+        if size_prior is not None and size_prior.too_large(i.extent_m, target):
+            continue
         scores = instance_class_scores(i, probs, class_maps, mask_threshold)
         if size_prior is not None:
-            if size_prior.too_large(i.extent_m, target):
-                continue
             scores = size_prior.adjust(scores, i.extent_m)
         if class_margin(scores, target) >= -margin:
             kept.append(i)

@@ -59,13 +59,18 @@ class SizePrior:
         ll = -0.5 * float((((x - mu) / sd) ** 2).sum()) - float(np.log(sd).sum())
         return max(ll, FLOOR)
 
-    def too_large(self, extent_m: np.ndarray, cls: str) -> bool:
-        """True when a size feature of the instance lies more than ``max_z`` standard
-        deviations above the class's mean; False for a class without a fitted size."""
-        if cls not in self.mean or math.isinf(self.max_z):
-            return False
+    def excess(self, extent_m: np.ndarray, cls: str) -> float:
+        """How far the instance's largest size feature lies above the class's mean, in
+        standard deviations (negative: below it); -inf for a class without a fitted size."""
+        if cls not in self.mean:
+            return -math.inf
         z = (size_features(extent_m) - np.asarray(self.mean[cls])) / np.asarray(self.std[cls])
-        return bool(z.max() > self.max_z)
+        return float(z.max())
+
+    def too_large(self, extent_m: np.ndarray, cls: str) -> bool:
+        """True when the instance's ``excess`` over the class is more than ``max_z``; False
+        for a class without a fitted size, and always without a gate (max_z inf)."""
+        return not math.isinf(self.max_z) and self.excess(extent_m, cls) > self.max_z
 
     def adjust(self, scores: Mapping[str, float], extent_m: np.ndarray) -> dict[str, float]:
         """Class scores plus weight x the log-likelihood relative to the best class's (so the

@@ -206,12 +206,14 @@ class Lexicon:
                             nxt.append(t)
                 frontier = nxt
             for p in self.wordnet.synset(key).pointers:
-                # no step down into a plant: "herb" is no banana, though a banana tree is one
+                t = (p.offset, p.pos)
+                # a step down ends the path: only a trained concept's synset can matter, and
+                # none that is a plant ("herb" is no banana, though a banana tree is one)
                 if (
                     p.symbol in HYPONYM
-                    and self.wordnet.synset((p.offset, p.pos)).lexfile != NOUN_PLANT
+                    and t in self._targets
+                    and self.wordnet.synset(t).lexfile != NOUN_PLANT
                 ):
-                    t = (p.offset, p.pos)
                     out[t] = min(out.get(t, float("inf")), base_cost + cfg.down)
         return out
 

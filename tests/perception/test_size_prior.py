@@ -66,13 +66,19 @@ def test_thin_classes_are_left_out_and_the_prior_round_trips():
         SizePrior(mean={"a": (0, 0, 0)}, std={"b": (0.1, 0.1, 0.1)}, weight=0.1)
 
 
-def test_the_competition_keeps_a_glass_the_pixels_read_as_a_mug():
+def _one_view(glass: float, mug: float, extent_m: np.ndarray):
+    """One instance of the given extent, its member mask in one view, and class maps that
+    read it as a glass and as a mug with those probabilities."""
     probs = np.zeros((1, 1, 8, 8), np.float32)
     probs[0, 0, :, :4] = 0.9
-    maps = {"glass": np.full((1, 8, 8), 0.55, np.float32),
-            "mug": np.full((1, 8, 8), 0.62, np.float32)}  # fmt: skip
+    maps = {"glass": np.full((1, 8, 8), glass, np.float32),
+            "mug": np.full((1, 8, 8), mug, np.float32)}  # fmt: skip
     c = np.zeros(3)
-    tall = Instance(c, c, GLASS, 0.9, ((0, 0),), 10, (c,), (0.9,))
+    return Instance(c, c, extent_m, 0.9, ((0, 0),), 10, (c,), (0.9,)), probs, maps
+
+
+def test_the_competition_keeps_a_glass_the_pixels_read_as_a_mug():
+    tall, probs, maps = _one_view(0.55, 0.62, GLASS)
     assert keep_by_class([tall], probs, maps, "glass", 0.5, margin=0.05) == []
     prior = fit_size_prior(_samples(np.random.default_rng(3)), 0.3)
     assert keep_by_class([tall], probs, maps, "glass", 0.5, 0.05, prior) == [tall]
@@ -119,12 +125,7 @@ def test_the_gate_refuses_an_instance_too_large_for_its_class_and_never_a_small_
 
 
 def test_the_competition_drops_a_glass_asked_for_as_a_mug_only_when_gated():
-    probs = np.zeros((1, 1, 8, 8), np.float32)
-    probs[0, 0, :, :4] = 0.9
-    maps = {"glass": np.full((1, 8, 8), 0.40, np.float32),
-            "mug": np.full((1, 8, 8), 0.62, np.float32)}  # fmt: skip
-    c = np.zeros(3)
-    taller = Instance(c, c, GLASS * [1.0, 1.0, 1.3], 0.9, ((0, 0),), 10, (c,), (0.9,))
+    taller, probs, maps = _one_view(0.40, 0.62, GLASS * [1.0, 1.0, 1.3])
     loose = fit_size_prior(_samples(np.random.default_rng(6)), 0.0)
     gated = fit_size_prior(_samples(np.random.default_rng(6)), 0.0, max_z=3.5)
     assert keep_by_class([taller], probs, maps, "mug", 0.5, 0.05, loose) == [taller]

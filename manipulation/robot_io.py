@@ -8,10 +8,13 @@ gives ``T_base_cam``; eye-in-hand needs the joints of the shot (``capture.meta["
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from manipulation.calibration import HandEyeCalibration
 from manipulation.kinematics import fk_flange
+from manipulation.robot_body import body_capsules
 from perception.cameras import (
     Camera,
     CameraIntrinsics,
@@ -56,7 +59,8 @@ def apply_calibrations(capture: Capture, cals: dict[str, HandEyeCalibration]) ->
     """Fill missing K and T_world_cam of views from their calibration (frame becomes "base").
 
     Views that already carry poses keep them; their frame must then be "base" or "world"
-    (world = robot base frame by the project convention)."""
+    (world = robot base frame by the project convention). A view whose joints were recorded
+    (``meta["q_rad"]``) and that has no keep-out gets the arm's body at them."""
     views, filled = [], False
     for i, v in enumerate(capture.views):
         cal = _camera_of(v.name, cals)
@@ -69,13 +73,20 @@ def apply_calibrations(capture: Capture, cals: dict[str, HandEyeCalibration]) ->
             elif _q_of_view(capture, i) is not None:
                 T = cal.T_base_cam_at(fk_flange(_q_of_view(capture, i)))
             filled = filled or T is not None
-        views.append(View(v.name, v.rgb, v.depth_m, K, T))
+        views.append(View(v.name, v.rgb, v.depth_m, K, T, v.keep_out))
     if filled and capture.frame not in ("base", "world"):
         if any(v.T_world_cam is not None for v in capture.views):
             raise PipelineError(
                 f"capture mixes poses in frame {capture.frame!r} with calibrated base-frame poses"
             )
     frame = "base" if filled and capture.frame not in ("base", "world") else capture.frame
+    if frame in ("base", "world"):  # the body's capsules are in the base frame
+        views = [
+            dataclasses.replace(v, keep_out=body_capsules(_q_of_view(capture, i)))
+            if not v.keep_out and _q_of_view(capture, i) is not None
+            else v
+            for i, v in enumerate(views)
+        ]
     return Capture(tuple(views), frame, dict(capture.meta))
 
 

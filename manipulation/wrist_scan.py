@@ -18,6 +18,7 @@ from manipulation.backends.base import RobotBackend
 from manipulation.calibration import HandEyeCalibration
 from manipulation.kinematics import fk_flange
 from manipulation.motion import JointMove, tcp_limited_joint_caps
+from manipulation.robot_body import body_capsules
 from manipulation.safety import SafetyConfig, check_plan
 from perception.cameras.base import Camera, CameraError, Frame
 from perception.capture import Capture, View
@@ -103,7 +104,8 @@ def wrist_scan(
     of the real robot (``robot --scan``) and of the sim's wrist rig (a World camera).
 
     Views are named ``<camera>_<i>`` from i = first_index (a further round continues the
-    numbering); ``meta["q_rad"]`` lists the measured joints of each.
+    numbering); ``meta["q_rad"]`` lists the measured joints of each, and each view's keep-out
+    is the arm's body at them (manipulation.robot_body).
     """
     if calibration.mode != "eye_in_hand":
         raise ScanError(
@@ -122,6 +124,7 @@ def wrist_scan(
             s.frame.depth_m,
             camera.K,
             calibration.T_base_cam_at(s.T_base_flange),
+            body_capsules(s.q_rad),  # what of the arm and gripper the view may see
         )
         for i, s in enumerate(shots)
     ]

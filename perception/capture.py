@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from perception.keep_out import Capsule, capsules_from_json, capsules_to_json
+
 
 class CaptureError(ValueError):
     """A capture (or a capture folder) is malformed: the message names the view and the field."""
@@ -39,6 +41,8 @@ class View:
     depth_m: (H, W) float32 z-depth [m] or None.
     K: (3, 3) intrinsics [px] or None.
     T_world_cam: (4, 4) world-from-camera (OpenCV camera frame) or None.
+    keep_out: Capsules in the capture's frame where this view's pixels are not the scene
+    (the robot's body when the view was taken: perception.keep_out).
     """
 
     name: str
@@ -46,6 +50,7 @@ class View:
     depth_m: np.ndarray | None = None
     K: np.ndarray | None = None
     T_world_cam: np.ndarray | None = None
+    keep_out: tuple[Capsule, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -68,6 +73,9 @@ class View:
             R = T[:3, :3]
             if not np.allclose(R @ R.T, np.eye(3), atol=1e-5) or np.linalg.det(R) < 0:
                 raise CaptureError(f"view {self.name!r}: T_world_cam rotation is not orthonormal")
+        if not all(isinstance(c, Capsule) for c in self.keep_out):
+            raise CaptureError(f"view {self.name!r}: keep_out must hold perception Capsules")
+        object.__setattr__(self, "keep_out", tuple(self.keep_out))
 
     @property
     def hw(self) -> tuple[int, int]:
@@ -92,7 +100,7 @@ class View:
             K = np.asarray(self.K, float).copy()
             K[0, 0], K[0, 1], K[1, 1] = K[0, 0] * sx, K[0, 1] * sx, K[1, 1] * sy
             K[0, 2], K[1, 2] = (K[0, 2] + 0.5) * sx - 0.5, (K[1, 2] + 0.5) * sy - 0.5
-        return View(self.name, rgb, depth, K, self.T_world_cam)
+        return View(self.name, rgb, depth, K, self.T_world_cam, self.keep_out)
 
 
 @dataclass(frozen=True)
@@ -131,6 +139,8 @@ class Capture:
             for m in (v.K, v.T_world_cam):
                 if m is not None:
                     h.update(np.ascontiguousarray(m, dtype=np.float64).tobytes())
+            if v.keep_out:
+                h.update(repr(v.keep_out).encode())
         return h.hexdigest()
 
     def __getitem__(self, i: int) -> View:
@@ -171,7 +181,7 @@ class Capture:
 
     # ---- folder format -------------------------------------------------------------------
     # DIR/cameras.json  {"frame": ..., "views": [{"name", "image", "depth"?, "depth_unit_m"?,
-    #                    "K"?, "T_world_cam"?}], "meta": {...}}
+    #                    "K"?, "T_world_cam"?, "keep_out"?}], "meta": {...}}
     # DIR/<name>.png    RGB image;  depth (optional): DIR/<name>_depth.npy float32 [m], or
     # DIR/<name>_depth.png 16-bit counts of depth_unit_m (default 1 mm; 0 = invalid)
 
@@ -201,6 +211,8 @@ class Capture:
                 entry["K"] = np.asarray(v.K).tolist()
             if v.T_world_cam is not None:
                 entry["T_world_cam"] = np.asarray(v.T_world_cam).tolist()
+            if v.keep_out:
+                entry["keep_out"] = capsules_to_json(v.keep_out)
             entries.append(entry)
         doc = {"frame": self.frame, "views": entries, "meta": self.meta}
         (out / "cameras.json").write_text(json.dumps(doc, indent=1))
@@ -254,7 +266,13 @@ class Capture:
                     )
             K = np.array(e["K"], dtype=np.float64) if e.get("K") is not None else None
             T = np.array(e["T_world_cam"], dtype=np.float64) if e.get("T_world_cam") else None
-            views.append(View(str(name), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth, K, T))
+            try:
+                keep_out = capsules_from_json(e.get("keep_out", ()))
+            except ValueError as err:
+                raise CaptureError(f"{spec}: view {name!r}: {err}") from err
+            views.append(
+                View(str(name), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth, K, T, keep_out)
+            )
         if not views:
             raise CaptureError(f"capture folder {root} holds no images")
         return cls(tuple(views), frame, meta)

@@ -16,6 +16,7 @@ from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
 from perception.geometry.base import SceneGeometry
 from perception.geometry.free_space import without_free_space
+from perception.keep_out import KEEP_OUT_MARGIN_M, without_keep_out
 from perception.modeling.world_pe import token_positions
 from perception.upright import Layout, crop_grid, plan_layout, turn_images, upright_turns
 
@@ -58,9 +59,11 @@ def encode_capture(
     free_space_tol_m: float,
     upright: bool,
     seed: int,
+    keep_out_margin_m: float = KEEP_OUT_MARGIN_M,
 ) -> CaptureState:
     """The state of ``capture`` (whose ``content_key`` is ``key``): geometry (provider
-    ``geometry``), the support plane (RANSAC on a seeded subsample), the views turned upright
+    ``geometry``) without the points in each view's keep-out (``keep_out_margin_m``), the
+    support plane (RANSAC on a seeded subsample), the views turned upright
     when ``upright`` (a rolled camera's image as the backbone saw in training), the backbone's
     image features and, ``with_positions`` (a decoder), its tokens' and pixels' 3D
     positions. Timed per stage."""
@@ -70,7 +73,13 @@ def encode_capture(
     if len(hw) != 1:
         raise CaptureError(f"all views must share one size; got {sorted(hw)}")
     t0 = time.perf_counter()
-    geo = without_free_space(geometry.estimate(capture), free_space_tol_m)
+    geo = without_keep_out(
+        geometry.estimate(capture),
+        [v.keep_out for v in capture.views],
+        capture.frame,
+        keep_out_margin_m,
+    )  # the robot's own body
+    geo = without_free_space(geo, free_space_tol_m)
     pts = geo.points_world[geo.valid]
     rng = np.random.default_rng(seed)
     n = min(len(pts), PLANE_SAMPLES)

@@ -46,7 +46,16 @@ class InstanceConfig:
     and depth pieces like a backbone's semantic mask (``split_queries``); below_support_m: with
     a support plane, an instance whose top lies more than this below it is no object on the
     support (a wrist camera sees the floor past the table's edge: a patch there 0.75 m down
-    was "the can on the left") [m]."""
+    was "the can on the left") [m]; min_height_m: with a support plane, an instance whose top
+    stands less than this above it is a mark on the support, not an object (a shadow, a
+    texture, a flat thing under two fingertips' lowest height: the fingertips stop 6 mm over
+    the table, so lower than 12 mm the pads would hold under 6 mm of it) [m]; same_object_m:
+    groups whose centres (each fused from its members' points) lie closer than this are one
+    object, united (one view's mask of it cut in two, by what stands in front or rests on
+    it, became two groups, since a group takes one mask per view: on development episodes
+    every candidate pair within 3 cm was one object, 10 of 10); off (0) by default: at 3 cm
+    it also fused a blob of two touching cans with one of them (3 of 35 objects of the
+    cluttered noisy scenes of tests/integration/test_geometry_on_sensor.py lost) [m]."""
 
     score_threshold: float = 0.3
     mask_threshold: float = 0.5
@@ -62,15 +71,19 @@ class InstanceConfig:
     consistency_tol_m: float = 0.015
     split_queries: bool = True
     below_support_m: float = 0.02
+    min_height_m: float = 0.012
+    same_object_m: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("score_threshold", "mask_threshold", "duplicate_iou", "duplicate_cover",
                      "min_relative_score"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"InstanceConfig.{name} must be in [0, 1]")
-        if self.depth_gap_m < 0 or self.consistency_tol_m < 0 or self.below_support_m < 0:
+        if min(self.depth_gap_m, self.consistency_tol_m, self.below_support_m,
+               self.min_height_m, self.same_object_m) < 0:  # fmt: skip
             raise ValueError(
-                "InstanceConfig.depth_gap_m, consistency_tol_m and below_support_m must be >= 0"
+                "InstanceConfig.depth_gap_m, consistency_tol_m, below_support_m, min_height_m "
+                "and same_object_m must be >= 0"
             )
         if self.min_views < 1:
             raise ValueError("InstanceConfig.min_views must be >= 1")
@@ -183,6 +196,8 @@ def build_instances(
     if K is not None and T_world_cam is not None and config.consistency_tol_m > 0:
         for g in groups:
             _make_consistent(g, probs, points, valid, K, T_world_cam, config)
+    if config.same_object_m > 0:
+        groups = _unite_close(groups, probs, plane, config)
     out = []
     for g in groups:
         view_c: list[np.ndarray | None] = [None] * N
@@ -197,8 +212,12 @@ def build_instances(
         est = fused_centroid(cloud, plane)
         if est is None:
             continue
-        if plane is not None and np.percentile(plane.height(cloud), 98) < -config.below_support_m:
-            continue  # under the support: the floor past its edge, not an object on it
+        if plane is not None:  # its top, from the estimate's cloud (outliers rejected)
+            top_m = float(plane.height(est.center_m[None])[0]) + 0.5 * float(est.extent_m[2])
+            if top_m < -config.below_support_m:
+                continue  # under the support: the floor past its edge, not an object on it
+            if top_m < config.min_height_m:
+                continue  # flat on the support: a mark on it, nothing to pick or to point at
         members = {m.view for m in g}
         if K is not None and T_world_cam is not None:
             c, ext = est.center_m, est.extent_m
@@ -236,6 +255,47 @@ def _duplicate(a: np.ndarray, b: np.ndarray, config: InstanceConfig) -> bool:
     if inter / max(1, np.logical_or(a, b).sum()) > config.duplicate_iou:
         return True
     return config.duplicate_cover < 1.0 and inter > config.duplicate_cover * min(a.sum(), b.sum())
+
+
+def _unite_close(groups, probs, plane: Plane | None, config: InstanceConfig):
+    """Groups (best first) with each one whose centre lies within ``same_object_m`` of an
+    earlier one's united with it: a member of a view the earlier group has is merged into
+    that member (mask, points and the probs of its query), else added. Centres from the
+    members' point subsamples (fused_centroid); a mark flat on the support (``min_height_m``)
+    is united with nothing."""
+    within_m = config.same_object_m
+    centres = []
+    for g in groups:
+        pts = np.concatenate([m.points for m in g])
+        if plane is not None and np.percentile(plane.height(pts), 98) < config.min_height_m:
+            centres.append(None)  # flat: most groups of a cluttered table, and cheap to tell
+            continue
+        est = fused_centroid(pts, plane)
+        centres.append(None if est is None else est.center_m)
+    out: list[list[_Proposal]] = []
+    out_c: list[np.ndarray | None] = []
+    for g, c in zip(groups, centres, strict=True):
+        host = None
+        if c is not None:
+            near = (h for h, hc in zip(out, out_c, strict=True)
+                    if hc is not None and np.linalg.norm(hc - c) < within_m)  # fmt: skip
+            host = next(near, None)
+        if host is None:
+            out.append(g)
+            out_c.append(c)
+            continue
+        for m in g:
+            same = next((k for k in host if k.view == m.view), None)
+            if same is None:
+                host.append(m)
+                continue
+            v, q = same.view, same.query
+            probs[v, q] = np.where(m.mask, np.maximum(probs[v, q], probs[v, m.query]), probs[v, q])
+            same.mask = same.mask | m.mask
+            same.points = np.concatenate([same.points, m.points])
+            same.center = np.median(same.points, axis=0)
+            same.score = max(same.score, m.score)
+    return out
 
 
 def _make_consistent(group, probs, points, valid, K, T_world_cam, config) -> None:

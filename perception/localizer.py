@@ -21,6 +21,7 @@ from perception.decision import decide, locate_result
 from perception.geometry import build_provider
 from perception.geometry.free_space import FREE_SPACE_TOL_M
 from perception.instances import InstanceConfig
+from perception.keep_out import KEEP_OUT_MARGIN_M
 from perception.language import LEXICON_MODES, Rewrite, build_lexicon
 from perception.language.grammar import understand
 from perception.language.objects import ObjectWords
@@ -78,6 +79,8 @@ class LocalizerConfig:
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
+    keep_out_margin_m: a view's points within this distance of its keep-out capsules (the
+    robot's body, ``View.keep_out``) are dropped with them (perception.keep_out) [m];
     upright: each view is encoded turned by quarter turns so that the support plane's down
     points down its image, and the backbone's outputs turned back (perception/upright.py: a
     wrist camera's roll put views on their side or upside down)."""
@@ -101,6 +104,7 @@ class LocalizerConfig:
     size_prior: bool = True
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
+    keep_out_margin_m: float = KEEP_OUT_MARGIN_M
     upright: bool = True
     seed: int = 0
 
@@ -111,6 +115,8 @@ class LocalizerConfig:
             raise ValueError("LocalizerConfig.presence_threshold must be in (0, 1) or None")
         if not self.free_space_tol_m >= 0.0:
             raise ValueError("LocalizerConfig.free_space_tol_m must be >= 0 [m]")
+        if not self.keep_out_margin_m >= 0.0:
+            raise ValueError("LocalizerConfig.keep_out_margin_m must be >= 0 [m]")
         if self.lexicon not in LEXICON_MODES:
             raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
@@ -204,6 +210,7 @@ class Localizer:
             self._state = encode_capture(
                 capture, key, self.geometry, self.backbone, self.decoder is not None,
                 self.config.free_space_tol_m, self.config.upright, self.config.seed,
+                self.config.keep_out_margin_m,
             )  # fmt: skip
         return self._state
 

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from manipulation.robot_body import body_capsules
 from perception.capture import Capture, View
 from perception.geometry import GeometryError
 from perception.localizer import Localizer, LocalizerConfig
@@ -39,12 +40,13 @@ def _median_ms(rows: list[dict], key: str) -> float | None:
     return 1000.0 * statistics.median(vals) if vals else None
 
 
-def _capture(views, offset: int, posefree: bool) -> Capture:
-    """A fresh capture: a small pixel offset defeats every cache."""
+def _capture(views, offset: int, posefree: bool, keep_out=()) -> Capture:
+    """A fresh capture: a small pixel offset defeats every cache. keep_out: each view's (the
+    arm's body, as the episodes' captures carry it)."""
     return Capture(
         tuple(
             View(v.name, np.clip(v.rgb.astype(int) + offset, 0, 255).astype(np.uint8),
-                 v.depth_m, v.K, None if posefree else v.T_world_cam)
+                 v.depth_m, v.K, None if posefree else v.T_world_cam, keep_out)
             for v in views
         )
     )  # fmt: skip
@@ -63,6 +65,7 @@ def measure_locate(
     with World(scene, seed=0) as world:
         w, h = size if size is not None else (None, None)
         views = world.render(world.fixed_camera_names, width=w, height=h)
+        keep_out = body_capsules(world.arm_q()) if world.has_robot else ()
     queries = {"first": FIRST_QUERY, **dict(LATER_QUERIES)}
     report = {"views": len(views), "threads": threads, "load_avg": os.getloadavg()[0],
               "size": [views[0].rgb.shape[1], views[0].rgb.shape[0]], "queries": queries,
@@ -72,7 +75,7 @@ def measure_locate(
         rows: dict[str, list[dict]] = {kind: [] for kind in queries}
         failures = []
         for r in range(runs + 1):
-            cap = _capture(views, r, geo == "posefree")
+            cap = _capture(views, r, geo == "posefree", keep_out)
             try:
                 t0 = time.perf_counter()
                 fitted = loc.fit_capture(cap)

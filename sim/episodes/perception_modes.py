@@ -40,6 +40,7 @@ from perception.centroid import fit_support_plane
 from perception.geometry import PoseFreeConfig, PoseFreeProvider, build_provider
 from perception.geometry.free_space import without_free_space
 from perception.instances import build_instances
+from perception.keep_out import without_keep_out
 from perception.language.parse import CommandParse
 from perception.localizer import CHECKPOINT_DIR, Localizer, LocalizerConfig
 from perception.modeling.build import decoder_backbone_file, load_decoder
@@ -193,7 +194,9 @@ class GTMasksMode:
         if o.status != "found":
             return o
         cap = LocalizerMode._capture_for_geometry(self, obs.capture)
-        geo = without_free_space(self.provider.estimate(cap))  # as the Localizer reads it
+        geo = without_free_space(without_keep_out(  # as the Localizer reads it
+            self.provider.estimate(cap), [v.keep_out for v in cap.views], cap.frame
+        ))  # fmt: skip
         t1 = time.perf_counter()
         T = _frame_to_base(geo.frame, obs.capture)
         pts_w = np.nan_to_num(np.asarray(geo.points_world), nan=0.0)
@@ -202,7 +205,8 @@ class GTMasksMode:
         sub = allp[rng.choice(len(allp), min(len(allp), 6000), replace=False)]
         probs = o.masks[:, None].astype(np.float32)
         scores = (o.masks.reshape(len(o.masks), -1).sum(1) > 0).astype(float)[:, None]
-        inst = build_instances(probs, scores, pts_w, geo.valid, fit_support_plane(sub, rng))
+        plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
+        inst = build_instances(probs, scores, pts_w, geo.valid, plane)
         timings = {"geometry": t1 - t0, "total": time.perf_counter() - t0}
         if not inst:
             return Perceived(
@@ -268,7 +272,7 @@ class LocalizerMode:
             return capture
 
         views = tuple(
-            View(v.name, v.rgb, v.depth_m, v.K, v.T_world_cam if k == 0 else None)
+            View(v.name, v.rgb, v.depth_m, v.K, v.T_world_cam if k == 0 else None, v.keep_out)
             for k, v in enumerate(capture.views)
         )
         return Capture(views, capture.frame, dict(capture.meta))

@@ -13,6 +13,7 @@ import numpy as np
 
 from manipulation.calibration import HandEyeCalibration
 from manipulation.look_again import camera_joints, scan_joints
+from manipulation.robot_body import with_body_keep_out
 from manipulation.safety import SafetyViolation
 from manipulation.wrist_scan import ScanError, wrist_scan
 from perception.capture import Capture
@@ -36,8 +37,13 @@ class RigError(RuntimeError):
 
 
 def capture_fixed(world):
-    """SimCapture of the scene's fixed cameras (renderer poses = the rig's calibration)."""
-    return world.capture_with_masks(world.fixed_camera_names)
+    """SimCapture of the scene's fixed cameras (renderer poses = the rig's calibration), each
+    view's keep-out the arm's body at its measured joints (world frame = base frame)."""
+    sc = world.capture_with_masks(world.fixed_camera_names)
+    if not world.has_robot:
+        return sc
+    q = world.arm_q()
+    return sc._replace(capture=with_body_keep_out(sc.capture, [q] * len(sc.capture.views)))
 
 
 def reachable_viewpoints(world, viewpoints, q_start: np.ndarray, camera: str = "wrist"):

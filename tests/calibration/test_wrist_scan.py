@@ -8,6 +8,7 @@ from manipulation.calibration import HandEyeCalibration
 from manipulation.gripper import T_flange_tcp_from_offset
 from manipulation.ik import ik_nearest
 from manipulation.kinematics import fk, fk_flange, home_q_rad
+from manipulation.robot_body import body_capsules
 from manipulation.safety import SafetyViolation
 from manipulation.transforms import make_T, rot_z
 from manipulation.wrist_scan import ScanError, wrist_scan
@@ -81,6 +82,7 @@ def test_scan_poses_views_with_measured_joints():
     assert len(backend.moves) == 2 and cam.reads == 2
     for v, q in zip(cap.views, cap.meta["q_rad"], strict=True):
         np.testing.assert_allclose(v.T_world_cam, fk_flange(np.array(q)) @ X)
+        assert v.keep_out == body_capsules(np.array(q))  # the arm as it stood for this view
     np.testing.assert_allclose(cap.meta["q_rad"][0], _poses()[0] + 1e-4)
     assert cap.meta["rig"] == "wrist"  # the Localizer's moving-camera presence threshold
 

@@ -58,7 +58,8 @@ def _locate_classes(sc, states, holes: float = 0.0, views_per_object: int | None
     pts = np.nan_to_num(geo.points_world, nan=0.0)
     rng = np.random.default_rng(0)
     allp = pts[geo.valid]
-    plane = fit_support_plane(allp[rng.choice(len(allp), 6000, replace=False)], rng)
+    sub = allp[rng.choice(len(allp), 6000, replace=False)]  # the normal towards the cameras
+    plane = fit_support_plane(sub, rng, viewpoints_m=geo.T_world_cam[:, :3, 3])
     ic = InstanceConfig() if ic is None else ic
     out = []
     for cls in sorted({s.cls for s in states}):

@@ -83,6 +83,37 @@ def test_a_patch_of_floor_past_the_table_edge_is_no_instance():
         InstanceConfig(below_support_m=-0.01)
 
 
+def test_a_floor_patch_whose_mask_bleeds_onto_the_table_edge_is_still_no_instance():
+    rng = np.random.default_rng(6)
+    half = np.array([0.025, 0.025, 0.025])
+    box = [_box_skin(rng, (0.6, 0.0), half, s, 200) for s in (-1, 1)]
+    floor = [_box_skin(rng, (1.3, 0.5), half, s, 200) - [0.0, 0.0, 0.60] for s in (-1, 1)]
+    # 4% of each floor mask on the table's edge, 20 cm nearer: the top of the raw cloud
+    edge = [np.column_stack([np.full(16, 1.1), rng.uniform(0.45, 0.55, 16), np.zeros(16)])] * 2
+    floor = [np.concatenate([f, e]) for f, e in zip(floor, edge, strict=True)]
+    probs, scores, points, valid = _views([[box[0], floor[0]], [box[1], floor[1]]])
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, InstanceConfig())
+    assert len(inst) == 1 and inst[0].center_m[0] == pytest.approx(0.6, abs=0.01)
+
+
+@pytest.mark.parametrize("height_m, kept", [(0.004, False), (0.010, False), (0.024, True)])
+def test_a_mark_flat_on_the_table_is_no_instance(height_m, kept):
+    rng = np.random.default_rng(3)
+    box = [_box_skin(rng, (0.6, 0.0), np.array([0.025, 0.025, 0.025]), s, 200) for s in (-1, 1)]
+    # a shadow or a texture patch (or a plate-sized slab of the given height), 15 cm away
+    mark = [_box_skin(rng, (0.6, 0.15), np.array([0.04, 0.04, height_m / 2]), s, 200)
+            for s in (-1, 1)]  # fmt: skip
+    probs, scores, points, valid = _views([[box[0], mark[0]], [box[1], mark[1]]])
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, InstanceConfig())
+    assert len(inst) == (2 if kept else 1)
+    assert any(abs(i.center_m[1]) < 0.01 for i in inst)  # the box always stays
+    off = InstanceConfig(min_height_m=0.0)
+    assert len(build_instances(probs, scores, points, valid, TABLE_PLANE, off)) == 2
+    assert len(build_instances(probs, scores, points, valid, None, InstanceConfig())) == 2
+    with pytest.raises(ValueError, match="min_height_m"):
+        InstanceConfig(min_height_m=-0.01)
+
+
 def test_split_components_turns_a_semantic_mask_into_one_proposal_per_blob():
     from perception.proposals import split_components
 
@@ -257,11 +288,12 @@ def test_split_queries_cuts_a_query_mask_at_a_depth_gap():
     assert whole.shape[1] == 1
 
 
-@pytest.mark.parametrize("cover, expected", [(0.8, 1), (1.0, 2)])
-def test_a_partial_mask_inside_a_whole_one_is_no_second_instance(cover, expected):
+@pytest.mark.parametrize("cover, same_m, expected", [(0.8, 0.0, 1), (1.0, 0.03, 1), (1.0, 0.0, 2)])
+def test_a_partial_mask_inside_a_whole_one_is_no_second_instance(cover, same_m, expected):
     # a 16 cm box in two views: query 0 its whole skin, query 1 a third of it (a decoder's
     # partial mask, IoU 0.33 with the whole: under duplicate_iou); one mask per view and
-    # object, so without the cover rule the partial becomes an instance of its own
+    # object, so without the cover rule (or the centres' rule: the partial's centre is the
+    # whole's) the partial becomes an instance of its own
     rng = np.random.default_rng(3)
     half = np.array([0.08, 0.03, 0.03])
     skins = [_box_skin(rng, (0.6, 0.0), half, s, 300) for s in (-1, 1)]
@@ -272,7 +304,37 @@ def test_a_partial_mask_inside_a_whole_one_is_no_second_instance(cover, expected
         part[v, 0].ravel()[idx] = 0.95
     probs = np.concatenate([probs, part], axis=1)
     scores = np.array([[0.9, 0.85], [0.9, 0.85]])
-    cfg = InstanceConfig(duplicate_cover=cover, min_relative_score=0.0)
+    cfg = InstanceConfig(duplicate_cover=cover, same_object_m=same_m, min_relative_score=0.0)
     inst = build_instances(probs, scores, points, valid, TABLE_PLANE, cfg)
     assert len(inst) == expected
     np.testing.assert_allclose(inst[0].center_m[:2], [0.6, 0.0], atol=0.01)
+
+
+def test_one_views_mask_cut_in_two_is_still_one_object():
+    rng = np.random.default_rng(7)
+    half = np.array([0.03, 0.03, 0.045])  # a mug-sized box
+    skins = [_box_skin(rng, (0.6, 0.0), half, s, 300) for s in (-1, 1, -1, 1)]
+    x = skins[0][:, 1]  # view 0: cut along y by a thin thing standing in front of it
+    left, right = skins[0][x < -0.006], skins[0][x > 0.006]
+    probs, scores, points, valid = _views([[left, right], [skins[1]], [skins[2]], [skins[3]]])
+    scores[0] = (0.95, 0.9)
+    assert len(build_instances(probs.copy(), scores, points, valid, TABLE_PLANE)) == 2  # off
+    united = InstanceConfig(same_object_m=0.03)
+    inst = build_instances(probs, scores, points, valid, TABLE_PLANE, united)
+    assert len(inst) == 1 and inst[0].views == (0, 1, 2, 3)
+    np.testing.assert_allclose(inst[0].center_m, [0.6, 0.0, 0.045], atol=0.006)
+    (q0,) = [q for v, q in inst[0].members if v == 0]
+    assert (probs[0, q0] > 0.5).sum() == len(left) + len(right)  # both halves in its mask
+
+
+def test_neighbours_a_few_centimetres_apart_stay_two():
+    rng = np.random.default_rng(8)
+    half = np.array([0.02, 0.02, 0.04])  # two shakers, 4 cm across, side by side
+    a = [_box_skin(rng, (0.6, 0.0), half, s, 200) for s in (-1, 1)]
+    b = [_box_skin(rng, (0.6, 0.041), half, s, 200) for s in (-1, 1)]
+    probs, scores, points, valid = _views([[a[0], b[0]], [a[1], b[1]]])
+    at_3cm = InstanceConfig(same_object_m=0.03)
+    inst = build_instances(probs.copy(), scores, points, valid, TABLE_PLANE, at_3cm)
+    assert len(inst) == 2
+    wide = InstanceConfig(same_object_m=0.05)  # wider than the shakers' spacing: one blob
+    assert len(build_instances(probs, scores, points, valid, TABLE_PLANE, wide)) == 1

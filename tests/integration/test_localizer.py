@@ -187,9 +187,10 @@ def test_locate_cli_writes_masks_overlay_and_json(tmp_path):
     )
 
 
-def _consensus_localizer(n_views):
+def _consensus_localizer(n_views, min_height_m=None):
     """A backbone-alone Localizer with the instance-consensus rule (threshold 0.7), and a
-    capture of ``n_views`` views sharing one pose."""
+    capture of ``n_views`` views sharing one pose; min_height_m: the instances' (None: the
+    default; 0 keeps blobs painted on the table)."""
     import dataclasses
 
     from perception.backbones import build_backbone
@@ -198,7 +199,9 @@ def _consensus_localizer(n_views):
 
     bb = build_backbone("sim")
     bb.presence = PresenceCalibration(INSTANCE_CONSENSUS, 0.7)
-    loc = Localizer(bb, None, build_provider("calibrated"), LocalizerConfig(decoder="none"))
+    height = {} if min_height_m is None else {"min_height_m": min_height_m}
+    config = LocalizerConfig(decoder="none", instances=InstanceConfig(**height))
+    loc = Localizer(bb, None, build_provider("calibrated"), config)
     one = _capture(1).views[0]
     cap = Capture(tuple(dataclasses.replace(one, name=f"cam{i}") for i in range(n_views)))
     return bb, loc, cap
@@ -284,7 +287,7 @@ def test_instances_below_the_presence_threshold_are_no_selection_candidates():
 
     import torch
 
-    bb, loc, cap = _consensus_localizer(3)
+    bb, loc, cap = _consensus_localizer(3, min_height_m=0.0)  # the blobs lie on the table
     real = bb.condition
 
     def two_blobs(image, text):  # a big blob in every view, a small one in two views of three

@@ -81,11 +81,10 @@ def apply_calibrations(capture: Capture, cals: dict[str, HandEyeCalibration]) ->
             )
     frame = "base" if filled and capture.frame not in ("base", "world") else capture.frame
     if frame in ("base", "world"):  # the body's capsules are in the base frame
+        qs = [_q_of_view(capture, i) for i in range(len(views))]
         views = [
-            dataclasses.replace(v, keep_out=body_capsules(_q_of_view(capture, i)))
-            if not v.keep_out and _q_of_view(capture, i) is not None
-            else v
-            for i, v in enumerate(views)
+            v if v.keep_out or q is None else dataclasses.replace(v, keep_out=body_capsules(q))
+            for v, q in zip(views, qs, strict=True)
         ]
     return Capture(tuple(views), frame, dict(capture.meta))
 

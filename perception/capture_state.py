@@ -15,7 +15,7 @@ from perception.backbones.base import ImageFeatures
 from perception.capture import Capture, CaptureError
 from perception.centroid import Plane, fit_support_plane
 from perception.geometry.base import SceneGeometry
-from perception.geometry.free_space import without_free_space
+from perception.geometry.free_space import FREE_SPACE_TOL_M, without_free_space
 from perception.keep_out import KEEP_OUT_MARGIN_M, without_keep_out
 from perception.modeling.world_pe import token_positions
 from perception.upright import Layout, crop_grid, plan_layout, turn_images, upright_turns
@@ -50,6 +50,20 @@ class CaptureState:
         return () if self.layout is None else self.layout.turns
 
 
+def read_geometry(
+    capture: Capture,
+    geometry,
+    free_space_tol_m: float = FREE_SPACE_TOL_M,
+    keep_out_margin_m: float = KEEP_OUT_MARGIN_M,
+) -> SceneGeometry:
+    """The capture's geometry as perception reads it: provider ``geometry``'s estimate
+    without each view's keep-out (the robot's own body) and without the points other views
+    see through (perception.geometry.free_space)."""
+    geo = without_keep_out(geometry.estimate(capture), [v.keep_out for v in capture.views],
+                           capture.frame, keep_out_margin_m)  # fmt: skip
+    return without_free_space(geo, free_space_tol_m)
+
+
 def encode_capture(
     capture: Capture,
     key: str,
@@ -62,24 +76,17 @@ def encode_capture(
     keep_out_margin_m: float = KEEP_OUT_MARGIN_M,
 ) -> CaptureState:
     """The state of ``capture`` (whose ``content_key`` is ``key``): geometry (provider
-    ``geometry``) without the points in each view's keep-out (``keep_out_margin_m``), the
-    support plane (RANSAC on a seeded subsample), the views turned upright
-    when ``upright`` (a rolled camera's image as the backbone saw in training), the backbone's
-    image features and, ``with_positions`` (a decoder), its tokens' and pixels' 3D
-    positions. Timed per stage."""
+    ``geometry``, read by ``read_geometry``), the support plane (RANSAC on a seeded
+    subsample), the views turned upright when ``upright`` (a rolled camera's image as the
+    backbone saw in training), the backbone's image features and, ``with_positions`` (a
+    decoder), its tokens' and pixels' 3D positions. Timed per stage."""
     import torch
 
     hw = {v.hw for v in capture.views}
     if len(hw) != 1:
         raise CaptureError(f"all views must share one size; got {sorted(hw)}")
     t0 = time.perf_counter()
-    geo = without_keep_out(
-        geometry.estimate(capture),
-        [v.keep_out for v in capture.views],
-        capture.frame,
-        keep_out_margin_m,
-    )  # the robot's own body
-    geo = without_free_space(geo, free_space_tol_m)
+    geo = read_geometry(capture, geometry, free_space_tol_m, keep_out_margin_m)
     pts = geo.points_world[geo.valid]
     rng = np.random.default_rng(seed)
     n = min(len(pts), PLANE_SAMPLES)

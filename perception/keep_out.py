@@ -12,7 +12,6 @@ proposed. Pure numpy.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -140,12 +139,9 @@ def view_keep_out(points_m, depth_m, capsules, K, T_world_cam, margin_m=KEEP_OUT
             near = (d >= zlo[i]) & (d <= zhi[i])
         if not near.any():
             continue
-        q = p[r0[i] : r1[i], c0[i] : c1[i]][near].astype(np.float64) - A[i]
-        ab = B[i] - A[i]
-        t = np.clip(q @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-        inside = np.einsum("ij,ij->i", q - t[:, None] * ab, q - t[:, None] * ab)
+        piece = (Capsule(tuple(A[i]), tuple(B[i]), float(R[i])),)
         sub = hit[r0[i] : r1[i], c0[i] : c1[i]]
-        sub[near] |= inside <= (R[i] + margin_m) ** 2
+        sub[near] |= capsule_distance(p[r0[i] : r1[i], c0[i] : c1[i]][near], piece) <= margin_m
     return hit
 
 
@@ -164,11 +160,4 @@ def without_keep_out(
         if caps:
             gone[v] = view_keep_out(geo.points_world[v], geo.depth_m[v], caps, geo.K[v],
                                     geo.T_world_cam[v], margin_m) & geo.valid[v]  # fmt: skip
-    if not gone.any():
-        return geo
-    depth = np.where(gone, np.nan, geo.depth_m).astype(geo.depth_m.dtype)
-    points = np.where(gone[..., None], np.nan, geo.points_world).astype(geo.points_world.dtype)
-    meta = dict(geo.meta, keep_out_dropped=[int(n) for n in gone.sum(axis=(1, 2))])
-    return dataclasses.replace(
-        geo, depth_m=depth, valid=geo.valid & ~gone, points_world=points, meta=meta
-    )
+    return geo.without_points(gone, "keep_out_dropped")

@@ -9,6 +9,7 @@ silently placing points at the camera centre.
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -90,6 +91,18 @@ class SceneGeometry:
     @property
     def hw(self) -> tuple[int, int]:
         return int(self.depth_m.shape[1]), int(self.depth_m.shape[2])
+
+    def without_points(self, gone: np.ndarray, count_key: str) -> SceneGeometry:
+        """This geometry with the pixels of gone (N, H, W) bool made invalid (NaN depth and
+        points); ``meta[count_key]`` counts them per view. Unchanged when gone is empty."""
+        if not gone.any():
+            return self
+        depth = np.where(gone, np.nan, self.depth_m).astype(self.depth_m.dtype)
+        points = np.where(gone[..., None], np.nan, self.points_world)
+        meta = dict(self.meta, **{count_key: [int(n) for n in gone.sum(axis=(1, 2))]})
+        return dataclasses.replace(self, depth_m=depth, valid=self.valid & ~gone,
+                                   points_world=points.astype(self.points_world.dtype),
+                                   meta=meta)  # fmt: skip
 
 
 # ---- pure geometry ------------------------------------------------------------------------

@@ -15,8 +15,6 @@ other view looks at stays.
 
 from __future__ import annotations
 
-import dataclasses
-
 import cv2
 import numpy as np
 
@@ -106,11 +104,4 @@ def without_free_space(geo: SceneGeometry, tol_m: float = FREE_SPACE_TOL_M) -> S
         return geo
     pts = np.nan_to_num(np.asarray(geo.points_world), nan=0.0)
     gone = seen_through(pts, np.asarray(geo.valid, bool), geo.K, geo.T_world_cam, tol_m)
-    if not gone.any():
-        return geo
-    depth = np.where(gone, np.nan, geo.depth_m).astype(geo.depth_m.dtype)
-    points = np.where(gone[..., None], np.nan, geo.points_world).astype(geo.points_world.dtype)
-    meta = dict(geo.meta, free_space_dropped=[int(n) for n in gone.sum(axis=(1, 2))])
-    return dataclasses.replace(
-        geo, depth_m=depth, valid=geo.valid & ~gone, points_world=points, meta=meta
-    )
+    return geo.without_points(gone, "free_space_dropped")

@@ -36,11 +36,10 @@ from manipulation.pick_target import PickTarget, apply_T, pick_target, target_fr
 from manipulation.robot_io import PipelineError, T_base_frame
 from perception.backbones import build_backbone
 from perception.capture import Capture, View
+from perception.capture_state import read_geometry
 from perception.centroid import fit_support_plane
 from perception.geometry import PoseFreeConfig, PoseFreeProvider, build_provider
-from perception.geometry.free_space import without_free_space
 from perception.instances import build_instances
-from perception.keep_out import without_keep_out
 from perception.language.parse import CommandParse
 from perception.localizer import CHECKPOINT_DIR, Localizer, LocalizerConfig
 from perception.modeling.build import decoder_backbone_file, load_decoder
@@ -194,9 +193,7 @@ class GTMasksMode:
         if o.status != "found":
             return o
         cap = LocalizerMode._capture_for_geometry(self, obs.capture)
-        geo = without_free_space(without_keep_out(  # as the Localizer reads it
-            self.provider.estimate(cap), [v.keep_out for v in cap.views], cap.frame
-        ))  # fmt: skip
+        geo = read_geometry(cap, self.provider)  # as the Localizer reads it
         t1 = time.perf_counter()
         T = _frame_to_base(geo.frame, obs.capture)
         pts_w = np.nan_to_num(np.asarray(geo.points_world), nan=0.0)

@@ -7,7 +7,8 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: demo test lint venv sysdeps clean train finetune-data finetune finetune-all ship-all \
-	finetune-context ship-context finetune-lookalike ship-lookalike size-prior ablations eval
+	finetune-context ship-context finetune-lookalike ship-lookalike size-prior ablations eval \
+	instance-classes
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -109,6 +110,15 @@ $(addprefix ship-,$(FT_RECIPES)): ship-%:
 	$(BIN)/python benchmarks/stage_backbone.py runs/finetune_$*/finetune \
 	  perception/checkpoints --float16
 	cp runs/finetune_$*/finetune/metrics.json perception/checkpoints/finetune_metrics.json
+
+# The class competition's instance classifier (perception/backbones/instance_classes.py), on
+# the training folders of `make train`, `make finetune-data` and `make finetune-all` (resumable:
+# rerun to continue); ~20 min on 2 cores.
+IC_TRAIN := data/train data/shift data/shift_shapes data/wrist data/shift_shapes_wrist
+instance-classes: $(STAMP)
+	$(BIN)/python -m perception.training.instance_classes --out runs/instance_classes \
+	  --train $(IC_TRAIN) --val data/val data/val_shift_shapes data/val_shift_wrist
+	cp runs/instance_classes/classifier.pt perception/checkpoints/instance_classes.pt
 
 # The class competition's size prior (perception/size_prior.py), fitted through the shipped
 # backbone on training-range scenes (seeds 72,100+) and written into its checkpoint; rerun

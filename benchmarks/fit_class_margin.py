@@ -28,6 +28,9 @@ class_margin) is the smallest on the 0.05 grid whose present classes keep their 
 0.15, measured worse on development episodes once dropped candidates were looked at again).
 
     MUJOCO_GL=egl python benchmarks/fit_class_margin.py --shift all --scenes 120
+
+``--class-scores classifier``: the margins of the backbone's instance classifier
+(perception/backbones/instance_classes.py) instead of the class maps'.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import numpy as np
 
 from perception.competition import class_maps, class_margin, instance_class_scores
 from perception.localizer import Localizer, LocalizerConfig
+from perception.recognition import read_instances
 from perception.training.calibrate_localizer import FREE_VIEWS
 from perception.training.data import ShardStore
 from perception.training.eval_query import RIG_VIEWS, scene_capture
@@ -105,22 +109,33 @@ def with_class_maps(loc, captures, classes):
         yield cap, centers, cls, maps
 
 
-def _queries(loc, captures, classes, every_class: bool):
-    """Per (capture, asked class) whose presence passes: [(margin, is_true)] per candidate."""
+def _queries(loc, captures, classes, every_class: bool, classifier=None):
+    """Per (capture, asked class) whose presence passes: [(margin, is_true)] per candidate;
+    with ``classifier`` (an InstanceClassifier) its scores instead of the class maps'."""
     for cap, centers, cls, maps in with_class_maps(loc, captures, classes):
         asked = classes if every_class else sorted(set(cls) & set(classes))
+        state = loc.set_capture(cap)
         for c in asked:
             prop = loc.propose(cap, c)
             if every_class and prop.presence < loc.presence_threshold_for(cap):
                 continue
+            scores = (
+                [instance_class_scores(i, prop.probs, maps, 0.5) for i in prop.instances]
+                if classifier is None
+                else [
+                    r.classes
+                    for r in read_instances(
+                        prop.instances, prop.probs, state.rgb, state.geometry, classifier, 0.5
+                    )
+                ]
+            )
             cands = []
-            for inst in prop.instances:
+            for inst, sc in zip(prop.instances, scores, strict=True):
                 d = np.linalg.norm(centers - inst.center_m, axis=1)
                 j = int(np.argmin(d))
                 if d[j] > MATCH_M:
                     continue
-                m = class_margin(instance_class_scores(inst, prop.probs, maps, 0.5), c)
-                cands.append((m, cls[j] == c))
+                cands.append((class_margin(sc, c), cls[j] == c))
             yield c in cls, cands
 
 
@@ -148,6 +163,12 @@ def main() -> int:
     ap.add_argument("--scenes", type=int, default=60)
     ap.add_argument("--scan", action="store_true", help="the sim wrist rig's scan (seeds 70,000+)")
     ap.add_argument("--shift", nargs="+", default=None, help="shifted worlds, fixed rig")
+    ap.add_argument(
+        "--class-scores",
+        choices=("maps", "classifier"),
+        default="maps",
+        help="what the competition reads: the class maps or the instance classifier",
+    )
     args = ap.parse_args()
     loc = Localizer.from_config(LocalizerConfig())
     classes = loc.words.classes
@@ -157,7 +178,12 @@ def main() -> int:
         captures = _shifted(args.scenes, parse_axes(args.shift))
     else:
         captures = _scan(args.scenes) if args.scan else _datagen(args.data, args.scenes)
-    queries = list(_queries(loc, captures, classes, every_class=bool(args.shift or args.scan)))
+    clf = loc.backbone.instance_classifier if args.class_scores == "classifier" else None
+    if args.class_scores == "classifier" and clf is None:
+        ap.error(
+            "the backbone has no instance classifier (perception/checkpoints/instance_classes.pt)"
+        )
+    queries = list(_queries(loc, captures, classes, bool(args.shift or args.scan), clf))
     true_m = [m for _, cands in queries for m, ok in cands if ok]
     conf_m = [m for _, cands in queries for m, ok in cands if not ok]
     t, f = np.array(true_m), np.array(conf_m)

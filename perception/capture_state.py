@@ -43,6 +43,8 @@ class CaptureState:
     timings_s: dict = field(default_factory=dict)
     class_maps: dict | None = None  # trained class word -> (N, H, W) its probability
     layout: Layout | None = None  # how the views were turned for the backbone (upright)
+    rgb: np.ndarray | None = None  # (N, H, W, 3) uint8, the views as captured (not turned)
+    objects: tuple | None = None  # perception.recognition: (object Proposal, its Readings)
 
     @property
     def turns(self) -> tuple[int, ...]:
@@ -100,8 +102,8 @@ def encode_capture(
     rgb = np.stack([v.rgb for v in capture.views])
     feats = backbone.encode_images(turn_images(rgb, layout))
     t2 = time.perf_counter()
-    state = CaptureState(key, geo, feats, plane,
-                         np.nan_to_num(geo.points_world, nan=0.0), layout=layout)  # fmt: skip
+    points = np.nan_to_num(geo.points_world, nan=0.0)
+    state = CaptureState(key, geo, feats, plane, points, layout=layout, rgb=rgb)
     if with_positions:
         depth = torch.from_numpy(np.nan_to_num(geo.depth_m, nan=0.0)).float()[None]
         K = torch.from_numpy(geo.K).float()[None]

@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from perception.backbones.instance_classes import OTHER
 from perception.proposals import Proposal
 from perception.result import Instance
 from perception.size_prior import SizePrior
@@ -53,20 +54,24 @@ def keep_by_class(
     mask_threshold: float,
     margin: float = 0.0,
     size_prior: SizePrior | None = None,
+    scores: Sequence[Mapping[str, float]] | None = None,
 ) -> list[Instance]:
     """The instances (order kept) whose target-class margin is at least -margin; with
     size_prior, the class scores first adjusted by each instance's measured extent, and an
-    instance too large for the target class (``SizePrior.too_large``) dropped."""
-    if target not in class_maps:
+    instance too large for the target class (``SizePrior.too_large``) dropped. scores: each
+    instance's class scores when they come from elsewhere (the instance classifier,
+    perception.recognition.read_instances) instead of the class maps."""
+    if scores is None and target not in class_maps:
         raise ValueError(f"no class map for {target!r}: {sorted(class_maps)}")
     kept = []
-    for i in instances:
+    for k, i in enumerate(instances):
         if size_prior is not None and size_prior.too_large(i.extent_m, target):
             continue
-        scores = instance_class_scores(i, probs, class_maps, mask_threshold)
+        sc = (instance_class_scores(i, probs, class_maps, mask_threshold) if scores is None
+              else dict(scores[k]))  # fmt: skip
         if size_prior is not None:
-            scores = size_prior.adjust(scores, i.extent_m)
-        if class_margin(scores, target) >= -margin:
+            sc.update(size_prior.adjust({c: v for c, v in sc.items() if c != OTHER}, i.extent_m))
+        if class_margin(sc, target) >= -margin:
             kept.append(i)
     return kept
 
@@ -91,14 +96,16 @@ def class_maps(backbone, image_feats, classes, hw: tuple[int, int],
 
 
 def compete(prop: Proposal, maps, target: str, mask_threshold: float, margin: float,
-            consensus_presence: bool, size_prior: SizePrior | None = None) -> Proposal:  # fmt: skip
+            consensus_presence: bool, size_prior: SizePrior | None = None,
+            scores: Sequence[Mapping[str, float]] | None = None) -> Proposal:  # fmt: skip
     """prop without the instances another class explains better (keep_by_class), those kept
     as its ``contested`` ones (a moving camera may look at them again); with
-    consensus_presence (the instance_consensus rule) its presence is the best kept score."""
+    consensus_presence (the instance_consensus rule) its presence is the best kept score.
+    scores: per instance of prop, its class scores from the instance classifier."""
     if not prop.instances:
         return prop
     kept = keep_by_class(prop.instances, prop.probs, maps, target, mask_threshold, margin,
-                         size_prior)  # fmt: skip
+                         size_prior, scores)  # fmt: skip
     if len(kept) == len(prop.instances):
         return prop
     presence = (float(kept[0].score) if kept else 0.0) if consensus_presence else prop.presence

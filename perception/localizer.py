@@ -30,6 +30,7 @@ from perception.modeling.build import decoder_backbone_file, load_decoder
 from perception.phrase_proposal import propose_phrase
 from perception.presence import INSTANCE_CONSENSUS, PresenceCalibration
 from perception.proposals import Proposal, merge_proposals, present_proposals
+from perception.recognition import RECOGNISED, object_proposal, read_instances, recognised
 from perception.result import Instance, LocateResult, refused_result
 from perception.size_prior import SizePrior
 from perception.spatial.selection import SpatialConvention
@@ -43,6 +44,9 @@ DEFAULT_DECODER_CKPT = CHECKPOINT_DIR / "gasa_decoder.pt"
 # selection, no decoder: on held-out scenes it measured better than the trained GASA decoder
 # (perception/checkpoints/eval_*.md, issue-6 benchmark). decoder="gasa" runs the paper's model.
 DEFAULT_DECODER = "none"
+
+
+CLASS_SCORES = ("classifier", "maps")  # what the class competition reads (LocalizerConfig)
 
 
 @dataclass(frozen=True)
@@ -75,7 +79,11 @@ class LocalizerConfig:
     seeds 0.05 beat the scan's fitted 0.15 and no competition; class_margin_by_rig: the margin
     for a capture's rig (``capture.meta["rig"]``), inf for none; size_prior: the competition
     adds the backbone's ``size_prior`` (perception/size_prior.py; when its checkpoint has one)
-    by each candidate's measured extent;
+    by each candidate's measured extent; class_scores: what the competition reads of a
+    candidate, "classifier" (the backbone's ``instance_classifier`` where it has one and it
+    knows the target class: the class probabilities of each member mask's crop, averaged over
+    the member views, "other" among them, perception/backbones/instance_classes.py) or
+    "maps" (each class word's pixel map averaged over the member masks);
     free_space_tol_m: depth points another view sees past by more than this [m] are dropped
     before anything else reads the geometry (perception.geometry.free_space: a depth
     camera's flying pixels, an arm that moved between wrist views); 0 keeps every point;
@@ -101,6 +109,9 @@ class LocalizerConfig:
     class_competition: bool = True
     class_margin: float = 0.05
     class_margin_by_rig: tuple[tuple[str, float], ...] = ()
+    class_scores: str = "classifier"
+    recognise: bool = True
+    recognise_min_prob: float = 0.5
     size_prior: bool = True
     convention: SpatialConvention = field(default_factory=SpatialConvention)
     free_space_tol_m: float = FREE_SPACE_TOL_M
@@ -117,6 +128,10 @@ class LocalizerConfig:
             raise ValueError("LocalizerConfig.free_space_tol_m must be >= 0 [m]")
         if not self.keep_out_margin_m >= 0.0:
             raise ValueError("LocalizerConfig.keep_out_margin_m must be >= 0 [m]")
+        if self.class_scores not in CLASS_SCORES:
+            raise ValueError(
+                f"LocalizerConfig.class_scores {self.class_scores!r}; allowed: {CLASS_SCORES}"
+            )
         if self.lexicon not in LEXICON_MODES:
             raise ValueError(f"LocalizerConfig.lexicon {self.lexicon!r}; allowed: {LEXICON_MODES}")
 
@@ -311,6 +326,41 @@ class Localizer:
             return text  # every word a trained one (no noun modifier): no WordNet needed
         return self.rewrite(text).phrase
 
+    @property
+    def classifier(self):
+        """The backbone's instance classifier where this Localizer reads it (``class_scores``
+        "classifier", no decoder, a closed vocabulary), else None."""
+        if self.config.class_scores == "maps" or self.decoder is not None or self.words.open:
+            return None
+        return getattr(self.backbone, "instance_classifier", None)
+
+    def _class_maps(self, state: CaptureState) -> dict:
+        if state.class_maps is None:
+            state.class_maps = class_maps(
+                self.backbone, state.image_feats, self.words.classes, state.geometry.hw,
+                state.layout,
+            )  # fmt: skip
+        return state.class_maps
+
+    def _recognise(self, state: CaptureState, phrase: ObjectPhrase, clf, timings: dict):
+        """perception.recognition: the capture's objects as the classifier reads them (once
+        per capture), those it names as the phrase -> a Proposal, or None."""
+        t0 = time.perf_counter()
+        if state.objects is None:
+            self._class_maps(state)
+            objs = object_proposal(state, self.config.instances)
+            thr = self.config.instances.mask_threshold
+            readings = read_instances(objs.instances, objs.probs, state.rgb, state.geometry,
+                                      clf, thr)  # fmt: skip
+            state.objects = (objs, readings)
+        objs, readings = state.objects
+        found = recognised(objs.instances, readings, phrase.head, phrase.colour,
+                           self.config.recognise_min_prob)  # fmt: skip
+        timings["recognition"] = timings.get("recognition", 0.0) + time.perf_counter() - t0
+        if not found:
+            return None
+        return objs._replace(instances=found, presence=found[0].score, found_by=RECOGNISED)
+
     def _propose_phrase(
         self,
         state: CaptureState,
@@ -336,6 +386,7 @@ class Localizer:
             props, labels = present_proposals(props, list(self.phrase_labels(phrase)), threshold)
             return merge_proposals(props, labels)
         prop = props[0]
+        clf = self.classifier
         if (
             self.config.class_competition
             and math.isfinite(margin)
@@ -345,17 +396,26 @@ class Localizer:
             and prop.instances  # nothing to drop: the class maps are not needed (yet)
         ):
             t0 = time.perf_counter()
-            if state.class_maps is None:
-                state.class_maps = class_maps(
-                    self.backbone, state.image_feats, self.words.classes, state.geometry.hw,
-                    state.layout,
-                )  # fmt: skip
+            scores = None
+            if clf is not None and phrase.head in clf.classes:
+                readings = read_instances(prop.instances, prop.probs, state.rgb, state.geometry,
+                                          clf, self.config.instances.mask_threshold)  # fmt: skip
+                scores = [r.classes for r in readings]
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
-            kept = compete(prop, state.class_maps, phrase.head,
+            kept = compete(prop, None if scores else self._class_maps(state), phrase.head,
                            self.config.instances.mask_threshold, margin, consensus,
-                           self.competition_size_prior())  # fmt: skip
+                           self.competition_size_prior(), scores)  # fmt: skip
             prop = prop if reference and not kept.instances else kept
             timings["competition"] = timings.get("competition", 0.0) + time.perf_counter() - t0
+        if (
+            clf is not None
+            and self.config.recognise
+            and phrase.head in clf.classes
+            and threshold is not None
+            and (prop.presence < threshold or not prop.instances)
+        ):
+            found = self._recognise(state, phrase, clf, timings)
+            prop = prop if found is None else found._replace(contested=prop.contested)
         return prop
 
     def locate(
@@ -396,11 +456,14 @@ class Localizer:
                     r = self._propose_phrase(
                         state, ref, 0, timings, threshold, margin, reference=True
                     )
-                    seen[ref] = r.instances if r.presence >= threshold else []
+                    ok = r.presence >= threshold or r.found_by == RECOGNISED
+                    seen[ref] = r.instances if ok else []
                     ref_all += seen[ref]
                 ref_lists.append(seen[ref])
         t0 = time.perf_counter()
         rule = "presence head" if self.calibration is None else self.calibration.rule
+        if prop.found_by == RECOGNISED:  # its own rule: the classifier's probability
+            rule, threshold = "instance classifier", self.config.recognise_min_prob
         decision = decide(
             parsed, targets, ref_lists, presence, threshold, rule,
             self.config.convention, self.config.ambiguity_margin,

@@ -33,6 +33,7 @@ class Proposal(NamedTuple):
     model_probs: np.ndarray
     labels: tuple[str, ...] = ()  # per instance, the phrase that found it (merged proposals)
     contested: tuple[Instance, ...] = ()  # instances the class competition dropped
+    found_by: str = "phrase"  # or perception.recognition.RECOGNISED: presence is its probability
 
 
 def merge_proposals(props: list[Proposal], labels: list[str]) -> Proposal:

@@ -29,11 +29,13 @@ from perception.backbones.base import (
     TextFeatures,
     check_rgb,
 )
+from perception.backbones.instance_classes import load_instance_classifier
 from perception.backbones.text import MINILM_DIM, MiniLMTextEncoder
 from perception.presence import PresenceCalibration
 from perception.size_prior import SizePrior
 
 TEXT_TABLE = "text_features.pt"  # the canonical phrases' MiniLM features, beside the checkpoint
+INSTANCE_CLASSES = "instance_classes.pt"  # the instance classifier, beside the checkpoint
 FILM_INPUT = "film_input"  # image-feature key of SimBackboneNet.film_input, cached per capture
 
 
@@ -265,6 +267,11 @@ class SimBackbone(SemanticBackbone):
         if text_encoder is None:
             text_encoder = MiniLMTextEncoder(table=table if table and table.is_file() else None)
         self.text_encoder = text_encoder
+        # what a masked object is, for the class competition (perception/competition.py)
+        clf = None if checkpoint is None else Path(checkpoint).with_name(INSTANCE_CLASSES)
+        self.instance_classifier = (
+            load_instance_classifier(clf) if clf is not None and clf.is_file() else None
+        )
 
     def _encode_images(self, rgb: np.ndarray) -> ImageFeatures:
         rgb = check_rgb(rgb, multiple=8)

@@ -56,7 +56,7 @@ def test_keep_by_class_drops_what_another_class_explains_better():
 def test_the_localizer_asks_each_class_word_once_per_capture(monkeypatch):
     from perception.localizer import Localizer, LocalizerConfig
 
-    loc = Localizer.from_config(LocalizerConfig(class_competition=True))
+    loc = Localizer.from_config(LocalizerConfig(class_competition=True, class_scores="maps"))
     asked: list[str] = []
     encode = loc.backbone.encode_text
 
@@ -78,6 +78,13 @@ def test_the_localizer_asks_each_class_word_once_per_capture(monkeypatch):
     monkeypatch.setattr(off.backbone, "encode_text", spy)
     asked.clear()
     off.locate(cap, "the mug")
+    assert asked == ["mug"]
+    # the instance classifier reads the candidates itself: no class map is asked for
+    clf = Localizer.from_config(LocalizerConfig())
+    assert clf.classifier is not None
+    monkeypatch.setattr(clf.backbone, "encode_text", spy)
+    asked.clear()
+    assert clf.locate(cap, "the mug").status == "found"
     assert asked == ["mug"]
 
 
@@ -124,7 +131,8 @@ def test_a_reference_keeps_its_instances_where_the_competition_drops_them_all(
 ):
     import perception.localizer as localizer
 
-    loc = localizer.Localizer.from_config(localizer.LocalizerConfig())
+    # (without recognition, which would find what the stub drops again)
+    loc = localizer.Localizer.from_config(localizer.LocalizerConfig(recognise=False))
     monkeypatch.setattr(localizer, "compete", lambda prop, *a: prop._replace(instances=[]))
     assert loc.locate(default_capture, "the ball").status == "not_found"  # a target: dropped
     res = loc.locate(default_capture, "the mug left of the bowl")

@@ -1,0 +1,114 @@
+"""Fit recognition's probability threshold (perception/recognition.py) on TRAINING-RANGE scenes.
+
+The fixed rig's captures of shifted worlds drawn on seeds from 72,100 (as
+benchmarks/fit_class_margin.py: apart from every benchmark's seeds). In each capture every
+trained class is asked plain and with each colour, present or not; recognition reads the
+capture's objects once. For a threshold, a present query is recovered when a recognised
+instance lies within 3 cm of a true object of that class (and colour); an absent query is
+falsely found when any instance is recognised. Printed per threshold: the share of present
+queries recovered, of wrong picks among them, and of absent queries falsely found; the one
+chosen is the smallest on a 0.05 grid whose absent queries are falsely found at most
+``--max-false`` of the time (all worlds pooled).
+
+    MUJOCO_GL=egl python benchmarks/fit_recognition.py --worlds all none --scenes 60 60
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from fit_class_margin import MATCH_M
+
+from perception.localizer import Localizer, LocalizerConfig
+from perception.recognition import object_proposal, read_instances, recognised
+
+GRID = np.round(np.arange(0.3, 0.96, 0.05), 2)
+
+
+def world_queries(loc, captures, colours):
+    """Per capture and query (class, colour or None): (present, [(p, true object?)]) of
+    every instance recognised at the lowest threshold of the grid."""
+    clf = loc.backbone.instance_classifier
+    for cap, centers, cls, cols in captures:
+        cap = loc.fit_capture(cap)
+        state = loc.set_capture(cap)
+        loc._class_maps(state)
+        objs = object_proposal(state, loc.config.instances)
+        readings = read_instances(objs.instances, objs.probs, state.rgb, state.geometry, clf,
+                                  loc.config.instances.mask_threshold)  # fmt: skip
+        for c in loc.words.classes:
+            for colour in (None, *colours):
+                here = [(cl == c and (colour is None or co == colour)) for cl, co in
+                        zip(cls, cols, strict=True)]  # fmt: skip
+                found = recognised(objs.instances, readings, c, colour, float(GRID[0]))
+                hits = []
+                for inst in found:
+                    d = np.linalg.norm(centers - inst.center_m, axis=1)
+                    j = int(np.argmin(d))
+                    hits.append((inst.score, bool(d[j] <= MATCH_M and here[j])))
+                yield any(here), hits
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--worlds", nargs="+", default=["all", "none"])
+    ap.add_argument("--scenes", nargs="+", type=int, default=[60, 60])
+    ap.add_argument("--max-false", type=float, default=0.03)
+    args = ap.parse_args()
+    from sim.objects import load_vocabulary
+    from sim.shift import parse_axes
+
+    loc = Localizer.from_config(LocalizerConfig())
+    colours = tuple(loc.backbone.instance_classifier.colours)
+    vocab = load_vocabulary()
+    pooled = []
+    for world, n in zip(args.worlds, args.scenes, strict=True):
+        axes = parse_axes([world])
+        caps = ((cap, c, k, [s.color for s in st]) for cap, c, k, st in
+                _shifted_with_colours(n, axes, vocab))  # fmt: skip
+        rows = list(world_queries(loc, caps, colours))
+        pooled += rows
+        report(world, rows)
+    chosen = report("pooled", pooled, args.max_false)
+    print(f"chosen: {chosen}")
+    return 0
+
+
+def _shifted_with_colours(n, axes, vocab, seed=72_100):
+    """fit_class_margin._shifted's captures with the objects' states (their colours)."""
+    from importlib import resources
+
+    from sim.scene_yaml import load_scene
+    from sim.shift import shift_objects, shift_scene
+    from sim.world import World
+
+    base = load_scene(str(resources.files("scenes") / "tabletop_random.yaml"))
+    for k in range(n):
+        s = seed + k
+        cfg = base.with_objects(shift_objects(base, axes, s, vocab))
+        with World(shift_scene(cfg, axes, s), seed=s) as w:
+            cap = w.capture_with_masks(w.fixed_camera_names).capture
+            states = w.object_states()
+        yield cap, np.array([s.center_world for s in states]), [s.cls for s in states], states
+
+
+def report(name, rows, max_false=None):
+    present = [h for here, h in rows if here]
+    absent = [h for here, h in rows if not here]
+    chosen = None
+    print(f"{name}: {len(present)} present queries, {len(absent)} absent")
+    print("threshold | present recovered | wrong among them | absent falsely found")
+    for t in GRID:
+        rec = [max(((p, ok) for p, ok in h if p >= t), default=None) for h in present]
+        got = [r for r in rec if r is not None]
+        wrong = np.mean([not ok for _, ok in got]) if got else 0.0
+        false = np.mean([any(p >= t for p, _ in h) for h in absent]) if absent else 0.0
+        print(f"{t:.2f} | {len(got) / max(len(present), 1):.3f} | {wrong:.3f} | {false:.3f}")
+        if max_false is not None and chosen is None and false <= max_false:
+            chosen = float(t)
+    return chosen
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

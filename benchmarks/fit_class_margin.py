@@ -78,8 +78,8 @@ def _scan(n, seed=70_000):
         yield cap, np.array([s.center_world for s in states]), [s.cls for s in states]
 
 
-def _shifted(n, axes, seed=72_100):
-    """(capture, true centres, classes) of the fixed rig in n shifted scenes."""
+def shifted_states(n, axes, seed=72_100):
+    """(capture, true object states) of the fixed rig in n shifted scenes."""
     from importlib import resources
 
     from sim.objects import load_vocabulary
@@ -95,6 +95,12 @@ def _shifted(n, axes, seed=72_100):
         with World(shift_scene(cfg, axes, s), seed=s) as w:
             cap = w.capture_with_masks(w.fixed_camera_names).capture
             states = w.object_states()
+        yield cap, states
+
+
+def _shifted(n, axes, seed=72_100):
+    """(capture, true centres, classes) of the fixed rig in n shifted scenes."""
+    for cap, states in shifted_states(n, axes, seed):
         yield cap, np.array([s.center_world for s in states]), [s.cls for s in states]
 
 

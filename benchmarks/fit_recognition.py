@@ -5,10 +5,11 @@ benchmarks/fit_class_margin.py: apart from every benchmark's seeds). In each cap
 trained class is asked plain and with each colour, present or not; recognition reads the
 capture's objects once. For a threshold, a present query is recovered when a recognised
 instance lies within 3 cm of a true object of that class (and colour); an absent query is
-falsely found when any instance is recognised. Printed per threshold: the share of present
-queries recovered, of wrong picks among them, and of absent queries falsely found; the one
-chosen is the smallest on a 0.05 grid whose absent queries are falsely found at most
-``--max-false`` of the time (all worlds pooled).
+falsely found when any instance is recognised. Printed per threshold and world (and pooled):
+the share of present queries recovered, of wrong picks among them, and of absent queries
+falsely found. The shipped 0.5 (``LocalizerConfig.recognise_min_prob``) was chosen between
+the candidates this table leaves (0.5, 0.7) on development episodes
+(perception/training/README.md).
 
     MUJOCO_GL=egl python benchmarks/fit_recognition.py --worlds all none --scenes 60 60
 """
@@ -18,7 +19,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from fit_class_margin import MATCH_M
+from fit_class_margin import MATCH_M, shifted_states
 
 from perception.localizer import Localizer, LocalizerConfig
 from perception.recognition import object_proposal, read_instances, recognised
@@ -54,49 +55,28 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--worlds", nargs="+", default=["all", "none"])
     ap.add_argument("--scenes", nargs="+", type=int, default=[60, 60])
-    ap.add_argument("--max-false", type=float, default=0.03)
     args = ap.parse_args()
-    from sim.objects import load_vocabulary
     from sim.shift import parse_axes
 
     loc = Localizer.from_config(LocalizerConfig())
     colours = tuple(loc.backbone.instance_classifier.colours)
-    vocab = load_vocabulary()
     pooled = []
     for world, n in zip(args.worlds, args.scenes, strict=True):
-        axes = parse_axes([world])
-        caps = ((cap, c, k, [s.color for s in st]) for cap, c, k, st in
-                _shifted_with_colours(n, axes, vocab))  # fmt: skip
+        caps = (
+            (cap, np.array([s.center_world for s in st]), [s.cls for s in st],
+             [s.color for s in st])
+            for cap, st in shifted_states(n, parse_axes([world]))
+        )  # fmt: skip
         rows = list(world_queries(loc, caps, colours))
         pooled += rows
         report(world, rows)
-    chosen = report("pooled", pooled, args.max_false)
-    print(f"chosen: {chosen}")
+    report("pooled", pooled)
     return 0
 
 
-def _shifted_with_colours(n, axes, vocab, seed=72_100):
-    """fit_class_margin._shifted's captures with the objects' states (their colours)."""
-    from importlib import resources
-
-    from sim.scene_yaml import load_scene
-    from sim.shift import shift_objects, shift_scene
-    from sim.world import World
-
-    base = load_scene(str(resources.files("scenes") / "tabletop_random.yaml"))
-    for k in range(n):
-        s = seed + k
-        cfg = base.with_objects(shift_objects(base, axes, s, vocab))
-        with World(shift_scene(cfg, axes, s), seed=s) as w:
-            cap = w.capture_with_masks(w.fixed_camera_names).capture
-            states = w.object_states()
-        yield cap, np.array([s.center_world for s in states]), [s.cls for s in states], states
-
-
-def report(name, rows, max_false=None):
+def report(name, rows) -> None:
     present = [h for here, h in rows if here]
     absent = [h for here, h in rows if not here]
-    chosen = None
     print(f"{name}: {len(present)} present queries, {len(absent)} absent")
     print("threshold | present recovered | wrong among them | absent falsely found")
     for t in GRID:
@@ -105,9 +85,6 @@ def report(name, rows, max_false=None):
         wrong = np.mean([not ok for _, ok in got]) if got else 0.0
         false = np.mean([any(p >= t for p, _ in h) for h in absent]) if absent else 0.0
         print(f"{t:.2f} | {len(got) / max(len(present), 1):.3f} | {wrong:.3f} | {false:.3f}")
-        if max_false is not None and chosen is None and false <= max_false:
-            chosen = float(t)
-    return chosen
 
 
 if __name__ == "__main__":

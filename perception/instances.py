@@ -99,6 +99,7 @@ class _Proposal:
     mask: np.ndarray
     center: np.ndarray
     points: np.ndarray  # (M, 3) subsample of the mask's 3D points [m]
+    box: tuple[int, int, int, int]  # the mask's rows r0:r1, columns c0:c1 [px]
 
 
 def _touching(a: np.ndarray, b: np.ndarray, touch_m: float) -> float:
@@ -167,11 +168,12 @@ def build_instances(
             mask = (probs[v, q] > config.mask_threshold) & valid[v]
             if mask.sum() < config.min_pixels:
                 continue
-            if any(_duplicate(k.mask, mask, config) for k in kept):
+            box = _box(mask)
+            if any(_duplicate(k.mask, mask, k.box, box, config) for k in kept):
                 continue
             pts = points[v][mask]
             sub = pts[:: max(1, len(pts) // 400)]
-            kept.append(_Proposal(v, int(q), s, mask, np.median(pts, axis=0), sub))
+            kept.append(_Proposal(v, int(q), s, mask, np.median(pts, axis=0), sub, box))
         props.extend(kept)
     props.sort(key=lambda p: -p.score)
 
@@ -249,8 +251,19 @@ def build_instances(
     return out
 
 
-def _duplicate(a: np.ndarray, b: np.ndarray, config: InstanceConfig) -> bool:
-    """Whether two masks of one view are one proposal (IoU, or one mostly inside the other)."""
+def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """A non-empty (H, W) mask's bounding box: rows r0:r1, columns c0:c1 [px]."""
+    rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)
+    r0, c0 = int(rows.argmax()), int(cols.argmax())
+    return r0, len(rows) - int(rows[::-1].argmax()), c0, len(cols) - int(cols[::-1].argmax())
+
+
+def _duplicate(a: np.ndarray, b: np.ndarray, box_a, box_b, config: InstanceConfig) -> bool:
+    """Whether two masks of one view are one proposal (IoU, or one mostly inside the other);
+    masks whose boxes (``_box``) do not meet share no pixel, so no test is needed (the pieces
+    of one split blob are disjoint: most pairs)."""
+    if box_a[0] >= box_b[1] or box_b[0] >= box_a[1] or box_a[2] >= box_b[3] or box_b[2] >= box_a[3]:
+        return False
     inter = np.logical_and(a, b).sum()
     if inter / max(1, np.logical_or(a, b).sum()) > config.duplicate_iou:
         return True

@@ -1,13 +1,16 @@
-"""Exact nearest-neighbour distances between small 3D point clouds (numpy, brute force).
+"""Exact nearest neighbours between 3D point clouds.
 
-The clouds perception compares (an instance's subsampled points, a blob's pixels against a few
-hundred points of each piece) hold hundreds to a few thousand points, where a chunked brute
-force is as fast as a KD-tree and needs no scipy import on the first query (0.4 s cold).
+``nearest_distances``: the clouds perception compares pairwise (an instance's subsampled
+points against a group's) hold hundreds to a few thousand points, where a chunked numpy brute
+force is as fast as a KD-tree. ``nearest_owner``: one blob's pixels against every piece it
+was cut into; on noisy depth a blob falls into tens of pieces, and one KD-tree over all of them
+replaces a brute force per piece (27 ms -> a few ms per blob on the shifted world).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 MAX_PAIRS = 1 << 21  # distances computed at once (memory: 16 bytes each)
 
@@ -36,3 +39,15 @@ def nearest_distances(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
         acc += t
         out[i : i + step] = np.sqrt(acc.min(axis=1))
     return out
+
+
+def nearest_owner(queries: np.ndarray, clouds: list[np.ndarray]) -> np.ndarray:
+    """(Q,) index into clouds of the cloud (each (P_i, 3), at least one non-empty) that holds
+    each of queries' (Q, 3) nearest point: the argmin over i of its distance to cloud i."""
+    q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+    pts = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in clouds]
+    label = np.concatenate([np.full(len(c), i) for i, c in enumerate(pts)])
+    if len(q) == 0:
+        return np.zeros(0, int)
+    _, idx = cKDTree(np.concatenate(pts)).query(q, k=1)
+    return label[idx]

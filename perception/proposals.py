@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from perception.nearest import nearest_distances
+from perception.nearest import nearest_owner
 from perception.result import Instance
 
 SAME_INSTANCE_M = 0.03  # two phrases' instances closer than this are one object [m]
@@ -241,12 +241,9 @@ def _split_crop(m: np.ndarray, points: np.ndarray, gap_m: float, min_pixels: int
         return None
     ys, xs = np.nonzero(m)
     pts = points[ys, xs]
-    dist = np.full((len(big), len(pts)), np.inf)
-    for i, k in enumerate(big):
-        own = points[lab == k]
-        dist[i] = nearest_distances(pts, own[:: max(1, len(own) // 300)])
+    subs = [points[lab == k] for k in big]
     owner = np.full((H, W), -1)
-    owner[ys, xs] = np.argmin(dist, axis=0)
+    owner[ys, xs] = nearest_owner(pts, [own[:: max(1, len(own) // 300)] for own in subs])
     # pieces that meet anywhere across a pixel edge that is not a depth gap are one surface
     # (setting aside whole pixels also drops the near edges beside a gap: a bowl's rim
     # meets its inside along the sides, not across the front)

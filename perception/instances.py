@@ -108,6 +108,15 @@ def _touching(a: np.ndarray, b: np.ndarray, touch_m: float) -> float:
     return float(np.mean(nearest_distances(small, big) <= touch_m))
 
 
+def _apart(p: _Proposal, group: list[_Proposal], touch_m: float) -> bool:
+    """Whether the axis-aligned boxes of p's points and the group's lie more than touch_m
+    apart (then no point of one lies within touch_m of the other)."""
+    lo = np.min([m.points.min(axis=0) for m in group], axis=0)
+    hi = np.max([m.points.max(axis=0) for m in group], axis=0)
+    gap = np.maximum(0.0, np.maximum(lo - p.points.max(axis=0), p.points.min(axis=0) - hi))
+    return float(np.linalg.norm(gap)) > touch_m
+
+
 def sees(
     cloud_m: np.ndarray,
     center_m: np.ndarray,
@@ -185,6 +194,8 @@ def build_instances(
                 continue  # one object appears once per view
             d = float(np.linalg.norm(np.median([m.center for m in g], axis=0) - p.center))
             if d >= config.merge_radius_m:
+                if config.touch_fraction > 0 and _apart(p, g, config.touch_m):
+                    continue  # their boxes lie farther apart than touch_m: no point touches
                 cloud = np.concatenate([m.points for m in g])
                 if _touching(p.points, cloud, config.touch_m) < config.touch_fraction:
                     continue

@@ -131,7 +131,13 @@ def _queries(loc, captures, classes, every_class: bool, classifier=None):
                 else [
                     r.classes
                     for r in read_instances(
-                        prop.instances, prop.probs, state.rgb, state.geometry, classifier, 0.5
+                        prop.instances,
+                        prop.probs,
+                        state.rgb,
+                        state.geometry,
+                        classifier,
+                        0.5,
+                        state.turns,
                     )
                 ]
             )

@@ -37,7 +37,7 @@ def world_queries(loc, captures, colours):
         loc._class_maps(state)
         objs = object_proposal(state, loc.config.instances)
         readings = read_instances(objs.instances, objs.probs, state.rgb, state.geometry, clf,
-                                  loc.config.instances.mask_threshold)  # fmt: skip
+                                  loc.config.instances.mask_threshold, state.turns)  # fmt: skip
         for c in loc.words.classes:
             for colour in (None, *colours):
                 here = [(cl == c and (colour is None or co == colour)) for cl, co in

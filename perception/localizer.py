@@ -351,7 +351,7 @@ class Localizer:
             objs = object_proposal(state, self.config.instances)
             thr = self.config.instances.mask_threshold
             readings = read_instances(objs.instances, objs.probs, state.rgb, state.geometry,
-                                      clf, thr)  # fmt: skip
+                                      clf, thr, state.turns)  # fmt: skip
             state.objects = (objs, readings)
         objs, readings = state.objects
         found = recognised(objs.instances, readings, phrase.head, phrase.colour,
@@ -399,7 +399,8 @@ class Localizer:
             scores = None
             if clf is not None and phrase.head in clf.classes:
                 readings = read_instances(prop.instances, prop.probs, state.rgb, state.geometry,
-                                          clf, self.config.instances.mask_threshold)  # fmt: skip
+                                          clf, self.config.instances.mask_threshold,
+                                          state.turns)  # fmt: skip
                 scores = [r.classes for r in readings]
             consensus = self.calibration is not None and self.calibration.rule == INSTANCE_CONSENSUS
             kept = compete(prop, None if scores else self._class_maps(state), phrase.head,

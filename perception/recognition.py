@@ -42,16 +42,22 @@ def read_instances(
     geometry: SceneGeometry,
     classifier: InstanceClassifier,
     mask_threshold: float,
+    turns: tuple[int, ...] = (),
 ) -> list[Reading]:
     """Per instance, the classifier's class and colour probabilities averaged over its member
     views, each the crop of its member mask (probs (N, M, H, W) > mask_threshold) in rgb (N,
-    H, W, 3) uint8 with the geometry's depth; one network call for all."""
+    H, W, 3) uint8 with the geometry's depth, turned upright by its view's quarter turns
+    (``turns``, np.rot90; none: as captured), as the classifier was trained; one network call
+    for all."""
     crops, owner = [], []
     for k, inst in enumerate(instances):
         for v, q in inst.members:
             m = probs[v, q] > mask_threshold
             c = instance_crop(rgb[v], geometry.depth_m[v], m, float(geometry.K[v][0, 0]))
             if c is not None:
+                turn = turns[v] % 4 if turns else 0
+                if turn:  # a rolled camera's crop, upright (a square turns into itself)
+                    c = c._replace(image=np.ascontiguousarray(np.rot90(c.image, turn, (1, 2))))
                 crops.append(c)
                 owner.append(k)
     cls, col = classifier.predict(crops)

@@ -184,3 +184,26 @@ def test_the_localizer_recognises_what_the_phrase_mask_missed(default_capture):
     # not found")
     near = strict.locate(cap, "the bowl near the mug")
     assert "reference" not in near.message and near.status != "not_understood"
+
+
+class _Recorder(_Fixed):
+    """The _Fixed double that also keeps the crops it was given."""
+
+    def __init__(self):
+        self.seen = []
+
+    def predict(self, crops):
+        self.seen.extend(crops)
+        return super().predict(crops)
+
+
+def test_crops_of_a_rolled_view_are_turned_upright_as_the_classifier_was_trained():
+    rgbs, geo, probs = _two_views()
+    inst = _inst([(0, 0), (1, 0)])
+    plain, turned = _Recorder(), _Recorder()
+    read_instances([inst], probs, rgbs, geo, plain, 0.5)
+    read_instances([inst], probs, rgbs, geo, turned, 0.5, turns=(0, 3))
+    np.testing.assert_array_equal(turned.seen[0].image, plain.seen[0].image)  # not turned
+    np.testing.assert_array_equal(turned.seen[1].image, np.rot90(plain.seen[1].image, 3, (1, 2)))
+    assert not np.array_equal(turned.seen[1].image, plain.seen[1].image)  # the mask is not square
+    assert turned.seen[1].side_m == plain.seen[1].side_m

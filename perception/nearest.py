@@ -4,13 +4,14 @@
 points against a group's) hold hundreds to a few thousand points, where a chunked numpy brute
 force is as fast as a KD-tree. ``nearest_owner``: one blob's pixels against every piece it
 was cut into; on noisy depth a blob falls into tens of pieces, and one KD-tree over all of them
-replaces a brute force per piece (27 ms -> a few ms per blob on the shifted world).
+replaces a brute force per piece (27 ms -> a few ms per blob on the shifted world). scipy
+is imported there, when a blob is first cut, not with the module (0.5 s cold, as in
+perception.geometry.posegraph).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 MAX_PAIRS = 1 << 21  # distances computed at once (memory: 16 bytes each)
 
@@ -44,6 +45,8 @@ def nearest_distances(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
 def nearest_owner(queries: np.ndarray, clouds: list[np.ndarray]) -> np.ndarray:
     """(Q,) index into clouds of the cloud (each (P_i, 3), at least one non-empty) that holds
     each of queries' (Q, 3) nearest point: the argmin over i of its distance to cloud i."""
+    from scipy.spatial import cKDTree
+
     q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
     pts = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in clouds]
     label = np.concatenate([np.full(len(c), i) for i, c in enumerate(pts)])

@@ -241,9 +241,9 @@ def _split_crop(m: np.ndarray, points: np.ndarray, gap_m: float, min_pixels: int
         return None
     ys, xs = np.nonzero(m)
     pts = points[ys, xs]
-    subs = [points[lab == k] for k in big]
+    subs = [own[:: max(1, len(own) // 300)] for own in (points[lab == k] for k in big)]
     owner = np.full((H, W), -1)
-    owner[ys, xs] = nearest_owner(pts, [own[:: max(1, len(own) // 300)] for own in subs])
+    owner[ys, xs] = nearest_owner(pts, subs)
     # pieces that meet anywhere across a pixel edge that is not a depth gap are one surface
     # (setting aside whole pixels also drops the near edges beside a gap: a bowl's rim
     # meets its inside along the sides, not across the front)
